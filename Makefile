@@ -1,0 +1,48 @@
+# lerobot-skelwam: the two commands a new user runs are `make demo` and `make test`.
+# Each creates .venv with Python 3.12 and installs everything it needs (apt packages included).
+
+SHELL := /bin/bash
+VENV ?= .venv
+SHARED ?= ../shared
+PYTHON ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python3.12 /usr/local/bin/python3.12; do \
+	  $$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo $$p; break; }; done)
+APT_PACKAGES := libosmesa6 libgl1 libegl1
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+# Headless rendering through OSMesa (software); override with MUJOCO_GL=egl on a GPU machine.
+export MUJOCO_GL ?= osmesa
+export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
+# Offline assets: a local Menagerie checkout and the reference files in ../shared when present;
+# without them mujoco-menagerie downloads and caches the models on first use.
+ifneq ($(wildcard $(SHARED)/assets/menagerie),)
+export MENAGERIE_ROOT ?= $(abspath $(SHARED)/assets/menagerie)
+endif
+ifneq ($(wildcard $(SHARED)/assets/reference),)
+export SKELWAM_REFERENCE_ASSETS ?= $(abspath $(SHARED)/assets/reference)
+endif
+
+.PHONY: install demo test bench clean
+
+$(VENV)/.installed: pyproject.toml
+	@missing=$$(for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then echo "installing system packages: $$missing"; \
+	  $(SUDO) apt-get update -qq && $(SUDO) DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; fi
+	@[ -n "$(PYTHON)" ] || { echo "Python 3.12 is required (LeRobot 0.6 needs >= 3.12); set PYTHON=/path/to/python3.12"; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -q --upgrade pip
+	$(VENV)/bin/pip install -q -e ".[test]"
+	touch $@
+
+install: $(VENV)/.installed
+
+demo: install
+	$(VENV)/bin/skelwam-demo --output-dir outputs/demo
+
+test: install
+	$(VENV)/bin/python -m pytest -q
+
+bench: install
+	$(VENV)/bin/python benchmarks/bench_skeleton.py
+
+clean:
+	rm -rf $(VENV) outputs build *.egg-info

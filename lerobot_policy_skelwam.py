@@ -1,0 +1,3 @@
+"""Entry module for LeRobot's plugin discovery: importing it registers everything lerobot-skelwam provides."""
+
+import lerobot_skelwam  # noqa: F401

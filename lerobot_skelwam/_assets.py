@@ -1,0 +1,44 @@
+"""Where robot models and robot descriptions come from. The one place asset paths are resolved.
+
+Robot models come through the ``mujoco-menagerie`` package: with ``MENAGERIE_ROOT`` set it reads
+a local Menagerie checkout (tests and CI), otherwise it downloads and caches the release archive
+on first use (``MENAGERIE_CACHE_DIR``, default ``~/.cache``). Robot descriptions
+(``robot_configs/``) ship inside this package.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+from pathlib import Path
+
+import mujoco
+
+from .exceptions import AssetNotFoundError
+
+_HOW_TO_GET_MENAGERIE = (
+    "Either let mujoco-menagerie download it (needs network access to the Menagerie release "
+    "archives), or point MENAGERIE_ROOT at a local checkout of mujoco_menagerie "
+    "(git clone https://github.com/google-deepmind/mujoco_menagerie)."
+)
+
+
+def robot_configs_dir() -> Path:
+    """Folder holding one YAML description per embodiment (shipped in the wheel)."""
+    return Path(str(importlib.resources.files("lerobot_skelwam.robot_configs")))
+
+
+def menagerie_spec(robot: str, entry: str) -> mujoco.MjSpec:
+    """Load Menagerie model ``robot`` (folder name) at entry point ``entry`` as an editable spec."""
+    import mujoco_menagerie
+
+    try:
+        path = mujoco_menagerie.get(robot).xml(entry)
+    except mujoco_menagerie.MenagerieError as err:
+        raise AssetNotFoundError(f"MuJoCo Menagerie model {robot}/{entry}.xml is not available: {err}. {_HOW_TO_GET_MENAGERIE}") from err
+    path = Path(path)
+    if not path.is_file():
+        raise AssetNotFoundError(f"MuJoCo Menagerie model file {path} does not exist. {_HOW_TO_GET_MENAGERIE}")
+    spec = mujoco.MjSpec.from_file(str(path))
+    spec.meshdir = str((path.parent / (spec.meshdir or ".")).resolve())
+    spec.texturedir = str((path.parent / (spec.texturedir or ".")).resolve())
+    return spec

@@ -1,0 +1,328 @@
+"""A loaded embodiment: limits, models, and batched differentiable kinematics of the skeleton.
+
+Frames: everything is in the embodiment's base frame (the world frame of its MJCF, the robot
+mounted at the origin) unless a ``T_world_base`` (4x4) places it in a scene. Units: metres,
+radians. Configurations ``x`` are (..., dof) tensors in the order of ``joint_names``.
+"""
+
+from __future__ import annotations
+
+import functools
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import torch
+
+from ..exceptions import ConfigurationError
+from ..skeleton.canonical_state import encode_canonical_state
+from ..skeleton.centerline import ArcLengthPlan, centerline_length, drop_coincident_anchors, polyline_samples
+from ..skeleton.task_frame import TaskFrame
+from .config import EmbodimentConfig
+from .model import SITE_BASE, SITE_TCP, anchor_site, build_model_spec, continuum_geometry, gripper_joint_names, kinematic_xml
+from .pcc_model import closed_form_frames, closed_form_samples, sim_joint_positions
+
+
+@dataclass
+class SkeletonPose:
+    """FK result in the base frame: six centerline samples (..., 6, 3), TCP position (..., 3), TCP rotation (..., 3, 3)."""
+
+    points: torch.Tensor
+    p_base_tcp: torch.Tensor
+    R_base_tcp: torch.Tensor
+
+
+def _to_world(T_world_base: torch.Tensor | None, pose: SkeletonPose) -> tuple[torch.Tensor, torch.Tensor]:
+    if T_world_base is None:
+        return pose.points, pose.R_base_tcp
+    T = torch.as_tensor(T_world_base, dtype=pose.points.dtype, device=pose.points.device)
+    R, t = T[..., :3, :3], T[..., :3, 3]
+    return pose.points @ R.transpose(-1, -2) + t[..., None, :], R @ pose.R_base_tcp
+
+
+class Embodiment:
+    """Common interface; see ``RigidEmbodiment`` and ``ContinuumEmbodiment``."""
+
+    def __init__(self, config: EmbodimentConfig, gripper_params: dict):
+        self.config = config
+        self._gripper_params = gripper_params
+        model = self.mujoco_model()
+        self._position_limits = torch.tensor(self._limits_from_model(model), dtype=torch.float64)
+        self._velocity_limits = torch.tensor(config.velocity_limits, dtype=torch.float64)
+        self._home = torch.tensor(config.home, dtype=torch.float64)
+        if not bool(self.within_limits(self._home)):
+            raise ConfigurationError(f"{config.path}: home configuration {config.home} is outside the joint limits")
+
+    # ---- description -------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.config.name
+
+    @property
+    def display_name(self) -> str:
+        return self.config.display_name
+
+    @property
+    def group(self) -> str:
+        return self.config.group
+
+    @property
+    def dof(self) -> int:
+        return self.config.dof
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.config.arm_joints
+
+    @property
+    def gripper_joint_names(self) -> tuple[str, ...]:
+        return gripper_joint_names(self.config)
+
+    @property
+    def gripper_stroke(self) -> float:
+        """Total jaw opening, metres."""
+        return float(self.config.gripper.stroke or self._gripper_params["stroke"])
+
+    @property
+    def position_limits(self) -> torch.Tensor:
+        """(dof, 2) lower/upper bounds, radians (metres for prismatic joints)."""
+        return self._position_limits.clone()
+
+    @property
+    def velocity_limits(self) -> torch.Tensor:
+        """(dof,) rad/s."""
+        return self._velocity_limits.clone()
+
+    @property
+    def home(self) -> torch.Tensor:
+        return self._home.clone()
+
+    def _limits_from_model(self, model: mujoco.MjModel) -> list[list[float]]:
+        if self.config.position_limits is not None:
+            return [list(lim) for lim in self.config.position_limits]
+        limits = []
+        for name in self.joint_names:
+            j = model.joint(name)
+            if model.jnt_limited[j.id]:
+                limits.append(list(map(float, model.jnt_range[j.id])))
+            elif self.config.unlimited_joint_range is not None:
+                limits.append(list(self.config.unlimited_joint_range))
+            else:
+                raise ConfigurationError(f"{self.config.path}: joint {name} is unlimited in the model; set unlimited_joint_range")
+        return limits
+
+    # ---- models -------------------------------------------------------------------------------
+    def mjcf_spec(self) -> mujoco.MjSpec:
+        """A fresh, editable spec of the full model (arm, gripper, marker sites)."""
+        return build_model_spec(self.config, self._gripper_params)[0]
+
+    @functools.cached_property
+    def _spec_and_base(self) -> tuple[mujoco.MjSpec, str]:
+        return build_model_spec(self.config, self._gripper_params)
+
+    @property
+    def base_body(self) -> str:
+        return self._spec_and_base[1]
+
+    def mjcf_xml(self) -> str:
+        """MJCF text of the full model (mesh paths absolute)."""
+        spec = self._spec_and_base[0].copy()
+        spec.compile()
+        return spec.to_xml()
+
+    def mujoco_model(self) -> mujoco.MjModel:
+        return self._spec_and_base[0].copy().compile()
+
+    @functools.cached_property
+    def kinematic_xml(self) -> str:
+        """MJCF of the kinematic tree (bodies, the simulated joints of the arm, marker sites)."""
+        return kinematic_xml(self._spec_and_base[0], set(self.kinematic_joint_names))
+
+    @property
+    def kinematic_joint_names(self) -> tuple[str, ...]:
+        """Joints of the MJCF that the arm's coordinates drive (the arm joints for rigid arms)."""
+        return self.joint_names
+
+    def kinematic_joint_positions(self, x: torch.Tensor) -> torch.Tensor:
+        """Arm coordinates (..., dof) -> positions of ``kinematic_joint_names``."""
+        return x
+
+    @functools.lru_cache(maxsize=4)
+    def pk_chain(self, dtype: torch.dtype = torch.float32):
+        """pytorch-kinematics chain of the kinematic MJCF (joint order = ``kinematic_joint_names``)."""
+        import pytorch_kinematics as pk
+
+        chain = pk.build_chain_from_mjcf(self.kinematic_xml).to(dtype=dtype)
+        if tuple(chain.get_joint_parameter_names()) != self.kinematic_joint_names:
+            raise RuntimeError(f"{self.name}: pytorch-kinematics joint order {chain.get_joint_parameter_names()} differs from the model's")
+        return chain
+
+    def write_kinematic_mjcf(self, folder: str | Path) -> Path:
+        """Write the kinematic MJCF into ``folder`` and return its path."""
+        path = Path(folder) / f"{self.name}_kinematics.xml"
+        path.write_text(self.kinematic_xml)
+        return path
+
+    def placo_robot(self):
+        """A ``placo.RobotWrapper`` of the kinematic MJCF, floating base pinned at the origin."""
+        import placo
+
+        with tempfile.TemporaryDirectory(prefix=f"skelwam_{self.name}_") as folder:
+            robot = placo.RobotWrapper(str(self.write_kinematic_mjcf(folder)), placo.Flags.mjcf)
+        # Pinocchio turns the root body's pose into the floating base: put it back where the MJCF has it.
+        model = mujoco.MjModel.from_xml_string(self.kinematic_xml)
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        root = self.base_body
+        T_world_root = np.eye(4)
+        T_world_root[:3, :3] = data.body(root).xmat.reshape(3, 3)
+        T_world_root[:3, 3] = data.body(root).xpos
+        robot.set_T_world_fbase(T_world_root)
+        robot.update_kinematics()
+        return robot
+
+    def set_mujoco_configuration(self, model: mujoco.MjModel, data: mujoco.MjData, x) -> None:
+        """Write arm coordinates ``x`` (dof,) into ``data.qpos`` of a model that contains this arm."""
+        x = self.check_configuration(torch.as_tensor(x, dtype=torch.float64))
+        values = self.kinematic_joint_positions(x).numpy()
+        for name, v in zip(self.kinematic_joint_names, values):
+            data.qpos[model.jnt_qposadr[model.joint(name).id]] = v
+
+    # ---- limits -------------------------------------------------------------------------------
+    def check_configuration(self, x) -> torch.Tensor:
+        """Validate shape (..., dof) and finiteness; returns ``x`` as a tensor."""
+        x = torch.as_tensor(x)
+        if x.ndim == 0 or x.shape[-1] != self.dof:
+            raise ConfigurationError(
+                f"{self.name}: expected a configuration with {self.dof} values ({', '.join(self.joint_names)}), got shape {tuple(x.shape)}"
+            )
+        if not torch.isfinite(x).all():
+            raise ConfigurationError(f"{self.name}: configuration contains NaN or inf")
+        return x
+
+    def within_limits(self, x, tol: float = 1e-9) -> torch.Tensor:
+        x = self.check_configuration(x)
+        lim = self._position_limits.to(x)
+        return ((x >= lim[:, 0] - tol) & (x <= lim[:, 1] + tol)).all(-1)
+
+    def clip_to_limits(self, x) -> torch.Tensor:
+        """Clamp each coordinate into its position limits."""
+        x = self.check_configuration(x)
+        lim = self._position_limits.to(x)
+        return torch.maximum(torch.minimum(x, lim[:, 1]), lim[:, 0])
+
+    def clip_step(self, x, x_prev, dt: float) -> torch.Tensor:
+        """Limit the change from ``x_prev`` to the velocity limits over ``dt`` seconds, then clamp to limits."""
+        x, x_prev = self.check_configuration(x), self.check_configuration(x_prev)
+        max_step = self._velocity_limits.to(x) * dt
+        return self.clip_to_limits(x_prev + torch.maximum(torch.minimum(x - x_prev, max_step), -max_step))
+
+    def random_configurations(self, n: int, generator: torch.Generator | None = None, dtype=torch.float64) -> torch.Tensor:
+        """``n`` configurations drawn uniformly within the limits."""
+        lim = self._position_limits.to(dtype)
+        u = torch.rand(n, self.dof, generator=generator, dtype=dtype)
+        return lim[:, 0] + u * (lim[:, 1] - lim[:, 0])
+
+    # ---- kinematics ---------------------------------------------------------------------------
+    def forward(self, x: torch.Tensor) -> SkeletonPose:
+        raise NotImplementedError
+
+    def tcp_pose(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """TCP position (..., 3) and rotation (..., 3, 3) in the base frame."""
+        pose = self.forward(x)
+        return pose.p_base_tcp, pose.R_base_tcp
+
+    def centerline(self, x: torch.Tensor) -> torch.Tensor:
+        """The six centerline samples p_0..p_5 (..., 6, 3) in the base frame; p_5 is the TCP."""
+        return self.forward(x).points
+
+    @property
+    def arc_length(self) -> float:
+        """Total length S of the centerline curve gamma (metres); configuration-independent."""
+        raise NotImplementedError
+
+    def centerline_length(self, x: torch.Tensor | None = None) -> torch.Tensor:
+        """L_r (metres) at ``x`` (default: home)."""
+        return centerline_length(self.centerline(self.home if x is None else x))
+
+    def canonical_state(self, x, jaw, task_frame: TaskFrame | None = None, T_world_base=None) -> torch.Tensor:
+        """The 25-D canonical state z of configuration ``x`` with jaw command ``jaw`` (+1 open, -1 closed)."""
+        points, R = _to_world(T_world_base, self.forward(x))
+        return encode_canonical_state(points, R, jaw, task_frame or TaskFrame())
+
+
+class RigidEmbodiment(Embodiment):
+    """Serial arm; FK by pytorch-kinematics on the kinematic MJCF.
+
+    Centerline: the polyline through the base origin, every joint's anchor (a point on its axis)
+    and the TCP. Its segment lengths do not depend on the configuration, so the arc-length plan
+    (and L_r) is fixed at load time.
+    """
+
+    def __init__(self, config: EmbodimentConfig, gripper_params: dict):
+        super().__init__(config, gripper_params)
+        anchors = self._anchor_points(self.home[None].float(), torch.float32)[0].double()
+        self._keep = drop_coincident_anchors(anchors)
+        kept = anchors[self._keep]
+        self._plan = ArcLengthPlan.from_piece_lengths((kept[1:] - kept[:-1]).norm(dim=-1).tolist())
+
+    @property
+    def arc_length(self) -> float:
+        return self._plan.total_length
+
+    @property
+    def anchor_frames(self) -> tuple[str, ...]:
+        return (SITE_BASE, *(anchor_site(j) for j in self.joint_names), SITE_TCP)
+
+    @functools.lru_cache(maxsize=4)
+    def _frame_indices(self, dtype: torch.dtype):
+        return self.pk_chain(dtype).get_frame_indices(*self.anchor_frames)
+
+    def _fk_matrices(self, x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
+        """(B, n_frames, 4, 4) transforms of ``anchor_frames``."""
+        chain = self.pk_chain(dtype)
+        out = chain.forward_kinematics(x.to(dtype), frame_indices=self._frame_indices(dtype))
+        return torch.stack([out[name].get_matrix() for name in self.anchor_frames], dim=1)
+
+    def _anchor_points(self, x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
+        return self._fk_matrices(x, dtype)[..., :3, 3]
+
+    def forward(self, x: torch.Tensor) -> SkeletonPose:
+        x = self.check_configuration(x)
+        dtype = x.dtype if x.dtype in (torch.float32, torch.float64) else torch.float32
+        batch = x.shape[:-1]
+        T = self._fk_matrices(x.reshape(-1, self.dof), dtype)
+        anchors = T[:, self._keep, :3, 3]
+        points = polyline_samples(anchors, self._plan)
+        return SkeletonPose(
+            points.reshape(*batch, 6, 3), T[:, -1, :3, 3].reshape(*batch, 3), T[:, -1, :3, :3].reshape(*batch, 3, 3)
+        )
+
+
+class ContinuumEmbodiment(Embodiment):
+    """PCC continuum arm; FK in closed form (exact arcs), MuJoCo model discretised exactly."""
+
+    def __init__(self, config: EmbodimentConfig, gripper_params: dict):
+        self.geometry = continuum_geometry(config, gripper_params)
+        super().__init__(config, gripper_params)
+
+    @property
+    def arc_length(self) -> float:
+        return self.geometry.plan.total_length
+
+    @functools.cached_property
+    def kinematic_joint_names(self) -> tuple[str, ...]:
+        model = self.mujoco_model()
+        names = [model.joint(j).name for j in range(model.njnt)]
+        return tuple(n for n in names if n not in self.gripper_joint_names)
+
+    def kinematic_joint_positions(self, x: torch.Tensor) -> torch.Tensor:
+        return sim_joint_positions(self.geometry, x)
+
+    def forward(self, x: torch.Tensor) -> SkeletonPose:
+        x = self.check_configuration(x)
+        x = x if x.is_floating_point() else x.double()
+        R_tcp, p_tcp = closed_form_frames(self.geometry, x)[-1]
+        return SkeletonPose(closed_form_samples(self.geometry, x), p_tcp, R_tcp)

@@ -1,0 +1,143 @@
+"""One MuJoCo model per embodiment, the single kinematic source of FK, IK and simulation.
+
+``build_model_spec`` returns the arm with its gripper (native, or the shared parallel jaw on
+the flange) and marker sites (group 5, invisible by default):
+
+- ``skelwam_base``: the mounted base, origin of the centerline;
+- ``skelwam_flange``, ``skelwam_tcp``: the flange and TCP frames (TCP z = approach, y = finger travel);
+- ``skelwam_anchor_<joint>`` (rigid arms): each arm joint's anchor, a point on its axis;
+- ``skelwam_sample_<i>`` (continuum arm only): the six centerline samples.
+
+``kinematic_xml`` strips that spec to bodies, arm joints and sites (no meshes, no actuators), the
+description pytorch-kinematics and Placo load.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from .config import BodyPose, EmbodimentConfig
+from .dh_model import build_dh_spec
+from .gripper import FINGER_JOINTS, GRIPPER_BODY, attach_parallel_jaw, couple_fingers
+from .pcc_model import ContinuumGeometry, build_pcc_spec
+from .._assets import menagerie_spec
+
+SITE_BASE, SITE_FLANGE, SITE_TCP = "skelwam_base", "skelwam_flange", "skelwam_tcp"
+MARKER_GROUP = 5
+
+
+def sample_site(i: int) -> str:
+    return f"skelwam_sample_{i}"
+
+
+def anchor_site(joint: str) -> str:
+    return f"skelwam_anchor_{joint}"
+
+
+def _add_marker(body: mujoco.MjsBody, name: str, pos=(0, 0, 0), quat=(1, 0, 0, 0)) -> None:
+    body.add_site(name=name, pos=list(pos), quat=list(quat), size=[0.006, 0, 0], group=MARKER_GROUP, rgba=[1, 0, 0, 1])
+
+
+def _body(spec: mujoco.MjSpec, name: str, cfg: EmbodimentConfig) -> mujoco.MjsBody:
+    body = spec.body(name)
+    if body is None:
+        raise ValueError(f"{cfg.path}: the model has no body named {name!r}")
+    return body
+
+
+def continuum_geometry(cfg: EmbodimentConfig, gripper_params: dict) -> ContinuumGeometry:
+    m = cfg.model
+    return ContinuumGeometry(
+        base_length=float(m["base_length"]),
+        section_lengths=tuple(map(float, m["section_lengths"])),
+        tool_length=float(m["tool_length"]),
+        tcp_length=float(gripper_params["tcp_z"]),
+        links_per_section=int(m["sim_links_per_section"]),
+    )
+
+
+def build_model_spec(cfg: EmbodimentConfig, gripper_params: dict) -> tuple[mujoco.MjSpec, str]:
+    """The embodiment's full model (arm, gripper, marker sites); returns (spec, base body name)."""
+    source = cfg.model["source"]
+    if source == "menagerie":
+        spec = menagerie_spec(cfg.model["robot"], cfg.model["entry"])
+        for key in list(spec.keys):  # keyframes no longer fit once the gripper or sites change
+            spec.delete(key)
+        base = cfg.model["base_body"]
+    elif source == "dh":
+        spec, base = build_dh_spec(cfg.name, cfg.model["dh"], cfg.arm_joints, cfg.position_limits, float(cfg.model["link_radius"]))
+    else:
+        geometry = continuum_geometry(cfg, gripper_params)
+        spec, base, samples = build_pcc_spec(cfg.name, geometry, cfg.arm_joints, cfg.position_limits, float(cfg.model["radius"]))
+        for i, (body, pos) in samples.items():
+            _add_marker(_body(spec, body, cfg), sample_site(i), pos)
+    if source != "pcc":
+        for name in cfg.arm_joints:
+            joint = spec.joint(name)
+            if joint is None:
+                raise ValueError(f"{cfg.path}: the model has no joint named {name!r}")
+            _add_marker(joint.parent, anchor_site(name), joint.pos)
+    _add_marker(_body(spec, base, cfg), SITE_BASE)
+    flange = cfg.flange
+    _add_marker(_body(spec, flange.body, cfg), SITE_FLANGE, flange.pos, flange.quat)
+    if cfg.gripper.type == "shared":
+        attach_parallel_jaw(_body(spec, flange.body, cfg), flange.pos, flange.quat, gripper_params)
+        couple_fingers(spec)
+        tcp = BodyPose(GRIPPER_BODY, (0.0, 0.0, float(gripper_params["tcp_z"])))
+    else:
+        tcp = cfg.gripper.tcp
+    _add_marker(_body(spec, tcp.body, cfg), SITE_TCP, tcp.pos, tcp.quat)
+    return spec, base
+
+
+def gripper_joint_names(cfg: EmbodimentConfig) -> tuple[str, ...]:
+    return FINGER_JOINTS if cfg.gripper.type == "shared" else cfg.gripper.joints
+
+
+def kinematic_xml(spec: mujoco.MjSpec, keep_joints: set[str]) -> str:
+    """MJCF of ``spec``'s kinematic tree only: bodies, the ``keep_joints``, and sites."""
+    spec = spec.copy()
+    for collection in (spec.actuators, spec.tendons, spec.equalities, spec.sensors, spec.excludes, spec.pairs, spec.keys):
+        for element in list(collection):
+            spec.delete(element)
+    for geom in list(spec.geoms):
+        spec.delete(geom)
+    for camera in list(spec.cameras):
+        spec.delete(camera)
+    for light in list(spec.lights):
+        spec.delete(light)
+    for joint in list(spec.joints):
+        if joint.name not in keep_joints:
+            spec.delete(joint)
+    for collection in (spec.meshes, spec.materials, spec.textures):
+        for element in list(collection):
+            spec.delete(element)
+    spec.compiler.boundmass = 1e-4
+    spec.compiler.boundinertia = 1e-8
+    _move_sites_to_moving_bodies(spec)
+    spec.compile()
+    return spec.to_xml()
+
+
+def _move_sites_to_moving_bodies(spec: mujoco.MjSpec) -> None:
+    """Re-parent every site of a jointless body to its nearest ancestor that moves (or the world),
+    at the same pose. Pinocchio's MJCF parser (Placo) drops sites of bodies welded to their parent."""
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    for site in list(spec.sites):
+        sid = model.site(site.name).id
+        body = anchor = int(model.site_bodyid[sid])
+        while anchor != 0 and model.body_jntnum[anchor] == 0:
+            anchor = int(model.body_parentid[anchor])
+        if anchor == body:
+            continue
+        R_world_anchor = data.xmat[anchor].reshape(3, 3)
+        pos = R_world_anchor.T @ (data.site_xpos[sid] - data.xpos[anchor])
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, (R_world_anchor.T @ data.site_xmat[sid].reshape(3, 3)).flatten())
+        name, size, group = site.name, list(site.size), site.group
+        spec.delete(site)
+        parent = spec.worldbody if anchor == 0 else spec.body(model.body(anchor).name)
+        parent.add_site(name=name, pos=pos.tolist(), quat=quat.tolist(), size=size, group=group)

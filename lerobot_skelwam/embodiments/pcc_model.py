@@ -1,0 +1,206 @@
+"""The parametric continuum arm: closed-form PCC kinematics and its exact MuJoCo discretisation.
+
+Coordinates x = [theta_x, theta_y] per section (radians, two-angle form), then the tool roll
+(radians). The arm stands on its base along +z: a rigid mount of ``base_length``, the PCC
+sections, a roll stage of ``tool_length`` ending at the flange, then the gripper.
+
+MuJoCo has no constant-curvature joint, so each section is split at fixed arc fractions
+(``breakpoints``) into sub-arcs. Between nodes the chain rotates about the section's bending
+axis by half of each adjacent sub-arc's bend (three hinges x, y, z: an exact Euler
+decomposition) and translates along the chord (a slide joint carries the chord's deviation from
+the sub-arc length). The nodes therefore lie exactly on the PCC arcs for every bend; the
+centerline samples are nodes by construction, so simulation and closed form agree to rounding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import torch
+
+from ..skeleton.centerline import ArcLengthPlan
+from ..skeleton.pcc import _f_g, _bend_angle, pcc_arc_transform
+
+BACKBONE_RGBA = (0.9, 0.55, 0.2, 1.0)
+_HINGE_AXES = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+_TINY_MASS, _TINY_INERTIA = 1e-3, 1e-7
+
+
+@dataclass(frozen=True)
+class ContinuumGeometry:
+    """Lengths (metres) of the centerline pieces and where the samples fall on them.
+
+    Pieces, in order: base mount, one arc per section, roll stage, gripper (flange to TCP).
+    """
+
+    base_length: float
+    section_lengths: tuple[float, ...]
+    tool_length: float
+    tcp_length: float
+    links_per_section: int
+
+    @property
+    def num_sections(self) -> int:
+        return len(self.section_lengths)
+
+    @property
+    def piece_lengths(self) -> list[float]:
+        return [self.base_length, *self.section_lengths, self.tool_length, self.tcp_length]
+
+    @property
+    def plan(self) -> ArcLengthPlan:
+        return ArcLengthPlan.from_piece_lengths(self.piece_lengths)
+
+    def breakpoints(self, section: int) -> tuple[float, ...]:
+        """Arc fractions of the nodes of ``section``: uniform links plus the samples on it."""
+        plan = self.plan
+        fractions = {k / self.links_per_section for k in range(self.links_per_section + 1)}
+        fractions |= {f for p, f in zip(plan.piece, plan.fraction) if p == section + 1}
+        return tuple(sorted(round(f, 12) for f in fractions))
+
+
+def _euler_xyz(R: torch.Tensor) -> torch.Tensor:
+    """Intrinsic x-y-z angles (a, b, c) with R = Rx(a) Ry(b) Rz(c); (..., 3, 3) -> (..., 3)."""
+    a = torch.atan2(-R[..., 1, 2], R[..., 2, 2])
+    b = torch.asin(R[..., 0, 2].clamp(-1.0, 1.0))
+    c = torch.atan2(-R[..., 0, 1], R[..., 0, 0])
+    return torch.stack([a, b, c], dim=-1)
+
+
+def sim_joint_positions(geometry: ContinuumGeometry, x: torch.Tensor) -> torch.Tensor:
+    """PCC coordinates (..., 2 * sections + 1) -> positions of the discretised model's joints,
+    in the order ``build_pcc_spec`` creates them."""
+    out = []
+    for s in range(geometry.num_sections):
+        bend = x[..., 2 * s : 2 * s + 2]
+        theta = _bend_angle(bend)
+        bp = geometry.breakpoints(s)
+        deltas = [bp[j + 1] - bp[j] for j in range(len(bp) - 1)]
+        rot_fracs = [deltas[0] / 2] + [(deltas[j - 1] + deltas[j]) / 2 for j in range(1, len(deltas))] + [deltas[-1] / 2]
+        for j, r in enumerate(rot_fracs):
+            R, _ = pcc_arc_transform(bend * r, 0.0)
+            out.append(_euler_xyz(R))
+            if j < len(deltas):
+                _, g = _f_g(theta * deltas[j] / 2)
+                sub_length = geometry.section_lengths[s] * deltas[j]
+                out.append((sub_length * (g - 1.0))[..., None])
+    out.append(x[..., -1:])
+    return torch.cat(out, dim=-1)
+
+
+def closed_form_frames(geometry: ContinuumGeometry, x: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """Poses (R, p) in the base frame at the start of every centerline piece and at the TCP.
+
+    Returns n_pieces + 1 frames: base origin, section starts, roll-stage start, flange, TCP.
+    """
+    batch = x.shape[:-1]
+    R = torch.eye(3, dtype=x.dtype, device=x.device).expand(*batch, 3, 3)
+    p = torch.zeros(*batch, 3, dtype=x.dtype, device=x.device)
+    ez = torch.tensor([0.0, 0.0, 1.0], dtype=x.dtype, device=x.device)
+    frames = [(R, p)]
+    p = p + geometry.base_length * R[..., :, 2]
+    frames.append((R, p))
+    for s in range(geometry.num_sections):
+        R_arc, p_arc = pcc_arc_transform(x[..., 2 * s : 2 * s + 2], geometry.section_lengths[s])
+        p = p + (R @ p_arc[..., None])[..., 0]
+        R = R @ R_arc
+        frames.append((R, p))
+    roll = x[..., -1]
+    c, s_ = torch.cos(roll), torch.sin(roll)
+    zero, one = torch.zeros_like(roll), torch.ones_like(roll)
+    Rz = torch.stack([torch.stack([c, -s_, zero], -1), torch.stack([s_, c, zero], -1), torch.stack([zero, zero, one], -1)], -2)
+    R = R @ Rz
+    p = p + geometry.tool_length * R[..., :, 2]
+    frames.append((R, p))
+    p = p + geometry.tcp_length * (R @ ez)
+    frames.append((R, p))
+    return frames
+
+
+def closed_form_samples(geometry: ContinuumGeometry, x: torch.Tensor) -> torch.Tensor:
+    """The six arc-length centerline samples (..., 6, 3), metres, base frame: exact PCC arcs."""
+    frames = closed_form_frames(geometry, x)
+    plan = geometry.plan
+    points = []
+    for piece, frac in zip(plan.piece, plan.fraction):
+        R0, p0 = frames[piece]
+        is_arc = 1 <= piece <= geometry.num_sections
+        if is_arc:
+            s = piece - 1
+            _, p_local = pcc_arc_transform(x[..., 2 * s : 2 * s + 2] * frac, geometry.section_lengths[s] * frac)
+            points.append(p0 + (R0 @ p_local[..., None])[..., 0])
+        else:
+            p1 = frames[piece + 1][1]
+            points.append(p0 + frac * (p1 - p0))
+    return torch.stack(points, dim=-2)
+
+
+def _moving_body(parent: mujoco.MjsBody, name: str, pos=(0.0, 0.0, 0.0)) -> mujoco.MjsBody:
+    body = parent.add_body(name=name, pos=list(pos))
+    body.explicitinertial = True
+    body.mass = _TINY_MASS
+    body.inertia = [_TINY_INERTIA] * 3
+    return body
+
+
+def build_pcc_spec(
+    name: str, geometry: ContinuumGeometry, joint_names: tuple[str, ...], position_limits, radius: float
+) -> tuple[mujoco.MjSpec, str, dict[int, tuple[str, tuple[float, float, float]]]]:
+    """Spec of the discretised arm. Returns (spec, base body name, {sample index: (body, pos in body)})."""
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.compiler.autolimits = True
+    spec.compiler.degree = False
+    base = spec.worldbody.add_body(name="pcc_base")
+    base.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, geometry.base_length], size=[radius * 1.3, 0, 0],
+        rgba=[0.3, 0.3, 0.32, 1],
+    )
+    plan = geometry.plan
+    n_arc = geometry.num_sections
+    rigid_piece_body = {0: ("pcc_base", geometry.base_length), n_arc + 1: ("roll_stage", geometry.tool_length), n_arc + 2: ("tool", geometry.tcp_length)}
+    sample_sites = {
+        i: (rigid_piece_body[p][0], (0.0, 0.0, f * rigid_piece_body[p][1]))
+        for i, (p, f) in enumerate(zip(plan.piece, plan.fraction))
+        if p in rigid_piece_body
+    }
+    parent = base.add_body(name="s1_start", pos=[0, 0, geometry.base_length])
+    for s in range(geometry.num_sections):
+        bp = geometry.breakpoints(s)
+        on_section = {round(f, 12): i for i, (p, f) in enumerate(zip(plan.piece, plan.fraction)) if p == s + 1}
+        # (bend limit of either angle) bounds every Euler angle of a partial rotation
+        if 0.0 in on_section:
+            sample_sites[on_section[0.0]] = (parent.name, (0.0, 0.0, 0.0))
+        bend_lim = max(abs(v) for v in position_limits[2 * s]) + max(abs(v) for v in position_limits[2 * s + 1])
+        for j in range(len(bp)):
+            for axis_name, axis in zip("xyz", _HINGE_AXES):
+                parent = _moving_body(parent, f"s{s + 1}_n{j}_r{axis_name}")
+                parent.add_joint(
+                    name=f"s{s + 1}_n{j}_r{axis_name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis),
+                    range=[-bend_lim, bend_lim], limited=mujoco.mjtLimited.mjLIMITED_TRUE, armature=0.01, damping=0.5,
+                )
+            if j == len(bp) - 1:
+                break
+            sub_length = geometry.section_lengths[s] * (bp[j + 1] - bp[j])
+            parent.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, sub_length], size=[radius, 0, 0], rgba=list(BACKBONE_RGBA),
+            )
+            parent = _moving_body(parent, f"s{s + 1}_n{j + 1}", pos=(0, 0, sub_length))
+            parent.add_joint(
+                name=f"s{s + 1}_n{j + 1}_chord", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
+                range=[-sub_length, 0.0], limited=mujoco.mjtLimited.mjLIMITED_TRUE, armature=0.01, damping=0.5,
+            )
+            if round(bp[j + 1], 12) in on_section:
+                sample_sites[on_section[round(bp[j + 1], 12)]] = (parent.name, (0.0, 0.0, 0.0))
+    roll = _moving_body(parent, "roll_stage")
+    roll.add_joint(
+        name=joint_names[-1], type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], range=list(position_limits[-1]),
+        limited=mujoco.mjtLimited.mjLIMITED_TRUE, armature=0.01, damping=0.5,
+    )
+    roll.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER, fromto=[0, 0, 0, 0, 0, geometry.tool_length], size=[radius * 1.1, 0, 0],
+        rgba=[0.3, 0.3, 0.32, 1],
+    )
+    roll.add_body(name="tool", pos=[0, 0, geometry.tool_length])
+    return spec, "pcc_base", sample_sites

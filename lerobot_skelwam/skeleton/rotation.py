@@ -1,0 +1,52 @@
+"""Continuous 6-D rotation representation (Zhou et al., CVPR 2019) and small SO(3) helpers.
+
+rho(R) is the first two columns of R, flattened column by column: [R[:, 0], R[:, 1]] in R^6.
+The inverse re-orthonormalises by Gram-Schmidt. All functions are batched over leading dims
+and differentiable.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def matrix_to_rot6d(R: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) rotation matrices -> (..., 6) = first column then second column."""
+    return torch.cat([R[..., :, 0], R[..., :, 1]], dim=-1)
+
+
+def rot6d_to_matrix(r6: torch.Tensor, eps: float = 1e-9) -> torch.Tensor:
+    """(..., 6) -> (..., 3, 3) by Gram-Schmidt; the third column is the cross product."""
+    a1, a2 = r6[..., 0:3], r6[..., 3:6]
+    b1 = a1 / a1.norm(dim=-1, keepdim=True).clamp_min(eps)
+    a2_orth = a2 - (b1 * a2).sum(dim=-1, keepdim=True) * b1
+    b2 = a2_orth / a2_orth.norm(dim=-1, keepdim=True).clamp_min(eps)
+    b3 = torch.cross(b1, b2, dim=-1)
+    return torch.stack([b1, b2, b3], dim=-1)
+
+
+def skew(w: torch.Tensor) -> torch.Tensor:
+    """(..., 3) -> (..., 3, 3) skew-symmetric matrix [w]x."""
+    zero = torch.zeros_like(w[..., 0])
+    wx, wy, wz = w.unbind(-1)
+    return torch.stack(
+        [
+            torch.stack([zero, -wz, wy], dim=-1),
+            torch.stack([wz, zero, -wx], dim=-1),
+            torch.stack([-wy, wx, zero], dim=-1),
+        ],
+        dim=-2,
+    )
+
+
+def rotation_angle_between(R_a: torch.Tensor, R_b: torch.Tensor) -> torch.Tensor:
+    """Geodesic angle (radians) between two batches of rotation matrices."""
+    R_rel = R_a.transpose(-1, -2) @ R_b
+    cos = ((R_rel.diagonal(dim1=-2, dim2=-1).sum(-1) - 1.0) / 2.0).clamp(-1.0, 1.0)
+    # acos loses precision near 0; use atan2 of the skew part's norm instead.
+    skew_part = torch.stack(
+        [R_rel[..., 2, 1] - R_rel[..., 1, 2], R_rel[..., 0, 2] - R_rel[..., 2, 0], R_rel[..., 1, 0] - R_rel[..., 0, 1]],
+        dim=-1,
+    )
+    sin = skew_part.norm(dim=-1) / 2.0
+    return torch.atan2(sin, cos)

@@ -1,0 +1,1 @@
+"""Robot descriptions shipped with lerobot-skelwam: one YAML file per embodiment."""

@@ -1,0 +1,1 @@
+"""Shared gripper descriptions."""

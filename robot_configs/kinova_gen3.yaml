@@ -1,0 +1,17 @@
+name: kinova_gen3
+display_name: Kinova Gen3 (7-DoF)
+group: redundant
+model:
+  source: menagerie
+  robot: kinova_gen3
+  entry: gen3
+  base_body: base_link
+arm_joints: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
+# Joints 1, 3, 5, 7 are continuous in the model; the registry bounds them to one turn each way.
+unlimited_joint_range: [-6.2832, 6.2832]
+# Kinova Gen3 user guide: large actuators 79.6 deg/s, small actuators 69.9 deg/s.
+velocity_limits: [1.3963, 1.3963, 1.3963, 1.3963, 1.2218, 1.2218, 1.2218]
+home: [0.0, 0.26179939, 3.14159265, -2.26892803, 0.0, 0.95993109, 1.57079633]
+# The Menagerie model's interface site (pinch_site) is the tool flange.
+flange: {body: bracelet_link, pos: [0, 0, -0.061525], quat: [0, 1, 0, 0]}
+gripper: {type: shared}

@@ -1,0 +1,34 @@
+import os
+from pathlib import Path
+
+import pytest
+import torch
+
+from lerobot_skelwam.embodiments import embodiment_names, load_embodiment
+
+ALL_EMBODIMENTS = embodiment_names()
+RIGID_EMBODIMENTS = [n for n in ALL_EMBODIMENTS if n != "feagine_a03"]
+
+
+@pytest.fixture(params=ALL_EMBODIMENTS)
+def embodiment(request):
+    return load_embodiment(request.param)
+
+
+@pytest.fixture(params=RIGID_EMBODIMENTS)
+def rigid_embodiment(request):
+    return load_embodiment(request.param)
+
+
+@pytest.fixture
+def generator():
+    return torch.Generator().manual_seed(0)
+
+
+@pytest.fixture(scope="session")
+def reference_assets() -> Path:
+    """../shared/assets/reference, named by SKELWAM_REFERENCE_ASSETS (set by the Makefile and CI)."""
+    root = os.environ.get("SKELWAM_REFERENCE_ASSETS")
+    if not root:
+        pytest.skip("SKELWAM_REFERENCE_ASSETS is not set (make test sets it to ../shared/assets/reference)")
+    return Path(root)

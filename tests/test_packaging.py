@@ -1,0 +1,59 @@
+"""The plugin is visible to LeRobot's CLIs, and a plain (non-editable) wheel carries its data."""
+
+import importlib.metadata
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+def test_distribution_name_is_one_lerobot_discovers():
+    dist = importlib.metadata.distribution("lerobot_policy_skelwam")
+    assert dist.metadata["Name"] == "lerobot_policy_skelwam"  # imported by LeRobot as a module of this name
+
+
+def test_lerobot_plugin_discovery_imports_the_package():
+    code = (
+        "import sys; from lerobot.utils.import_utils import register_third_party_plugins; "
+        "register_third_party_plugins(); print('lerobot_skelwam' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "True", out.stderr
+    assert "Could not import third-party plugin" not in out.stderr
+
+
+@pytest.mark.parametrize("cli", ["lerobot-train", "lerobot-eval", "lerobot-record"])
+def test_lerobot_clis_start_with_the_plugin_imported(cli):
+    out = subprocess.run([str(BIN / cli), "--help"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "Could not import third-party plugin" not in out.stdout + out.stderr
+    if cli == "lerobot-eval":  # the one CLI that configures logging before discovering plugins
+        assert "Imported third-party plugin: lerobot_policy_skelwam" in out.stdout + out.stderr
+
+
+@pytest.mark.slow
+def test_plain_wheel_ships_robot_configs_and_works_outside_the_source_tree(tmp_path):
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp_path / "dist"), str(REPO)],
+        check=True, capture_output=True,
+    )
+    (wheel,) = (tmp_path / "dist").glob("lerobot_policy_skelwam-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    yamls = sorted(Path(n).name for n in names if n.startswith("lerobot_skelwam/robot_configs/") and n.endswith(".yaml"))
+    assert len(yamls) == 12 and "parallel_jaw.yaml" in yamls
+    assert "lerobot_policy_skelwam.py" in names
+    site = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)], check=True, capture_output=True)
+    code = (
+        "import lerobot_skelwam as s; print(s.__file__); "
+        "print(len(s.embodiment_names())); print(s.load_embodiment('jaka_mini2').canonical_state(s.load_embodiment('jaka_mini2').home, 1.0).shape)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env={**__import__("os").environ, "PYTHONPATH": str(site)},
+                         capture_output=True, text=True, check=True)
+    file, count, shape = out.stdout.strip().splitlines()[-3:]
+    assert file.startswith(str(site)) and count == "11" and shape == "torch.Size([25])"
