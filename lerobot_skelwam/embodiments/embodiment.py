@@ -7,6 +7,7 @@ radians. Configurations ``x`` are (..., dof) tensors in the order of ``joint_nam
 
 from __future__ import annotations
 
+import abc
 import functools
 import tempfile
 from dataclasses import dataclass
@@ -42,7 +43,7 @@ def _to_world(T_world_base: torch.Tensor | None, pose: SkeletonPose) -> tuple[to
     return pose.points @ R.transpose(-1, -2) + t[..., None, :], R @ pose.R_base_tcp
 
 
-class Embodiment:
+class Embodiment(abc.ABC):
     """Common interface; see ``RigidEmbodiment`` and ``ContinuumEmbodiment``."""
 
     def __init__(self, config: EmbodimentConfig, gripper_params: dict):
@@ -226,8 +227,9 @@ class Embodiment:
         return lim[:, 0] + u * (lim[:, 1] - lim[:, 0])
 
     # ---- kinematics ---------------------------------------------------------------------------
+    @abc.abstractmethod
     def forward(self, x: torch.Tensor) -> SkeletonPose:
-        raise NotImplementedError
+        """Centerline samples and TCP pose of configurations ``x`` (..., dof), base frame."""
 
     def tcp_pose(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """TCP position (..., 3) and rotation (..., 3, 3) in the base frame."""
@@ -239,9 +241,9 @@ class Embodiment:
         return self.forward(x).points
 
     @property
+    @abc.abstractmethod
     def arc_length(self) -> float:
         """Total length S of the centerline curve gamma (metres); configuration-independent."""
-        raise NotImplementedError
 
     def centerline_length(self, x: torch.Tensor | None = None) -> torch.Tensor:
         """L_r (metres) at ``x`` (default: home)."""
@@ -263,7 +265,7 @@ class RigidEmbodiment(Embodiment):
 
     def __init__(self, config: EmbodimentConfig, gripper_params: dict):
         super().__init__(config, gripper_params)
-        anchors = self._anchor_points(self.home[None].float(), torch.float32)[0].double()
+        anchors = self._fk_matrices(self.home[None], torch.float64)[0, :, :3, 3]
         self._keep = drop_coincident_anchors(anchors)
         kept = anchors[self._keep]
         self._plan = ArcLengthPlan.from_piece_lengths((kept[1:] - kept[:-1]).norm(dim=-1).tolist())
@@ -285,9 +287,6 @@ class RigidEmbodiment(Embodiment):
         chain = self.pk_chain(dtype)
         out = chain.forward_kinematics(x.to(dtype), frame_indices=self._frame_indices(dtype))
         return torch.stack([out[name].get_matrix() for name in self.anchor_frames], dim=1)
-
-    def _anchor_points(self, x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
-        return self._fk_matrices(x, dtype)[..., :3, 3]
 
     def forward(self, x: torch.Tensor) -> SkeletonPose:
         x = self.check_configuration(x)

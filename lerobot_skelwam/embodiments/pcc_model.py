@@ -20,7 +20,7 @@ import mujoco
 import torch
 
 from ..skeleton.centerline import ArcLengthPlan
-from ..skeleton.pcc import _f_g, _bend_angle, pcc_arc_transform
+from ..skeleton.pcc import arc_shape_functions, bend_angle, pcc_arc_transform
 
 BACKBONE_RGBA = (0.9, 0.55, 0.2, 1.0)
 _HINGE_AXES = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
@@ -74,7 +74,7 @@ def sim_joint_positions(geometry: ContinuumGeometry, x: torch.Tensor) -> torch.T
     out = []
     for s in range(geometry.num_sections):
         bend = x[..., 2 * s : 2 * s + 2]
-        theta = _bend_angle(bend)
+        theta = bend_angle(bend)
         bp = geometry.breakpoints(s)
         deltas = [bp[j + 1] - bp[j] for j in range(len(bp) - 1)]
         rot_fracs = [deltas[0] / 2] + [(deltas[j - 1] + deltas[j]) / 2 for j in range(1, len(deltas))] + [deltas[-1] / 2]
@@ -82,7 +82,7 @@ def sim_joint_positions(geometry: ContinuumGeometry, x: torch.Tensor) -> torch.T
             R, _ = pcc_arc_transform(bend * r, 0.0)
             out.append(_euler_xyz(R))
             if j < len(deltas):
-                _, g = _f_g(theta * deltas[j] / 2)
+                _, g = arc_shape_functions(theta * deltas[j] / 2)
                 sub_length = geometry.section_lengths[s] * deltas[j]
                 out.append((sub_length * (g - 1.0))[..., None])
     out.append(x[..., -1:])

@@ -21,7 +21,7 @@ from .rotation import skew
 _SERIES_BELOW = 1e-3  # radians; below this the 6th-order series is exact to float64 precision
 
 
-def _f_g(theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def arc_shape_functions(theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """f = (1 - cos t)/t^2 and g = sin t / t, with series near zero."""
     small = theta.abs() < _SERIES_BELOW
     t_safe = torch.where(small, torch.ones_like(theta), theta)
@@ -31,7 +31,7 @@ def _f_g(theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return f, g
 
 
-def _bend_angle(bend: torch.Tensor) -> torch.Tensor:
+def bend_angle(bend: torch.Tensor) -> torch.Tensor:
     """Total bend angle |(theta_x, theta_y)|, with a gradient that stays finite at zero."""
     sq = (bend * bend).sum(-1)
     small = sq < _SERIES_BELOW**2
@@ -47,8 +47,8 @@ def pcc_arc_transform(bend: torch.Tensor, length: float | torch.Tensor) -> tuple
     Returns:
         R_base_tip (..., 3, 3) and p_base_tip (..., 3), metres.
     """
-    theta = _bend_angle(bend)
-    f, g = _f_g(theta)
+    theta = bend_angle(bend)
+    f, g = arc_shape_functions(theta)
     tx, ty = bend[..., 0], bend[..., 1]
     length = torch.as_tensor(length, dtype=bend.dtype, device=bend.device)
     p = torch.stack([tx * f, ty * f, g], dim=-1) * length[..., None]
