@@ -19,10 +19,10 @@ import torch
 
 from ..exceptions import ConfigurationError
 from ..skeleton.canonical_state import encode_canonical_state
-from ..skeleton.centerline import ArcLengthPlan, centerline_length, drop_coincident_anchors, polyline_samples
+from ..skeleton.centerline import NUM_CENTERLINE_SAMPLES, centerline_length
 from ..skeleton.task_frame import TaskFrame
 from .config import EmbodimentConfig
-from .model import SITE_BASE, SITE_TCP, anchor_site, build_model_spec, continuum_geometry, gripper_joint_names, kinematic_xml
+from .model import SITE_TCP, BuiltModel, build_model_spec, sample_site, continuum_geometry, gripper_joint_names, kinematic_xml
 from .pcc_model import closed_form_frames, closed_form_samples, sim_joint_positions
 
 
@@ -117,29 +117,34 @@ class Embodiment(abc.ABC):
     # ---- models -------------------------------------------------------------------------------
     def mjcf_spec(self) -> mujoco.MjSpec:
         """A fresh, editable spec of the full model (arm, gripper, marker sites)."""
-        return build_model_spec(self.config, self._gripper_params)[0]
+        return build_model_spec(self.config, self._gripper_params).spec
 
     @functools.cached_property
-    def _spec_and_base(self) -> tuple[mujoco.MjSpec, str]:
+    def _built(self) -> BuiltModel:
         return build_model_spec(self.config, self._gripper_params)
 
     @property
     def base_body(self) -> str:
-        return self._spec_and_base[1]
+        return self._built.base_body
+
+    @property
+    def arc_length(self) -> float:
+        """Total length S of the centerline curve gamma (metres); configuration-independent."""
+        return self._built.arc_length
 
     def mjcf_xml(self) -> str:
         """MJCF text of the full model (mesh paths absolute)."""
-        spec = self._spec_and_base[0].copy()
+        spec = self._built.spec.copy()
         spec.compile()
         return spec.to_xml()
 
     def mujoco_model(self) -> mujoco.MjModel:
-        return self._spec_and_base[0].copy().compile()
+        return self._built.spec.copy().compile()
 
     @functools.cached_property
     def kinematic_xml(self) -> str:
         """MJCF of the kinematic tree (bodies, the simulated joints of the arm, marker sites)."""
-        return kinematic_xml(self._spec_and_base[0], set(self.kinematic_joint_names))
+        return kinematic_xml(self._built.spec, set(self.kinematic_joint_names))
 
     @property
     def kinematic_joint_names(self) -> tuple[str, ...]:
@@ -240,11 +245,6 @@ class Embodiment(abc.ABC):
         """The six centerline samples p_0..p_5 (..., 6, 3) in the base frame; p_5 is the TCP."""
         return self.forward(x).points
 
-    @property
-    @abc.abstractmethod
-    def arc_length(self) -> float:
-        """Total length S of the centerline curve gamma (metres); configuration-independent."""
-
     def centerline_length(self, x: torch.Tensor | None = None) -> torch.Tensor:
         """L_r (metres) at ``x`` (default: home)."""
         return centerline_length(self.centerline(self.home if x is None else x))
@@ -256,47 +256,23 @@ class Embodiment(abc.ABC):
 
 
 class RigidEmbodiment(Embodiment):
-    """Serial arm; FK by pytorch-kinematics on the kinematic MJCF.
+    """Serial arm; FK by pytorch-kinematics on the kinematic MJCF, whose sample sites are the
+    centerline samples (see ``model._add_polyline_sample_sites``)."""
 
-    Centerline: the polyline through the base origin, every joint's anchor (a point on its axis)
-    and the TCP. Its segment lengths do not depend on the configuration, so the arc-length plan
-    (and L_r) is fixed at load time.
-    """
-
-    def __init__(self, config: EmbodimentConfig, gripper_params: dict):
-        super().__init__(config, gripper_params)
-        anchors = self._fk_matrices(self.home[None], torch.float64)[0, :, :3, 3]
-        self._keep = drop_coincident_anchors(anchors)
-        kept = anchors[self._keep]
-        self._plan = ArcLengthPlan.from_piece_lengths((kept[1:] - kept[:-1]).norm(dim=-1).tolist())
-
-    @property
-    def arc_length(self) -> float:
-        return self._plan.total_length
-
-    @property
-    def anchor_frames(self) -> tuple[str, ...]:
-        return (SITE_BASE, *(anchor_site(j) for j in self.joint_names), SITE_TCP)
+    FRAMES = (*(sample_site(i) for i in range(NUM_CENTERLINE_SAMPLES)), SITE_TCP)
 
     @functools.lru_cache(maxsize=4)
     def _frame_indices(self, dtype: torch.dtype):
-        return self.pk_chain(dtype).get_frame_indices(*self.anchor_frames)
-
-    def _fk_matrices(self, x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
-        """(B, n_frames, 4, 4) transforms of ``anchor_frames``."""
-        chain = self.pk_chain(dtype)
-        out = chain.forward_kinematics(x.to(dtype), frame_indices=self._frame_indices(dtype))
-        return torch.stack([out[name].get_matrix() for name in self.anchor_frames], dim=1)
+        return self.pk_chain(dtype).get_frame_indices(*self.FRAMES)
 
     def forward(self, x: torch.Tensor) -> SkeletonPose:
         x = self.check_configuration(x)
         dtype = x.dtype if x.dtype in (torch.float32, torch.float64) else torch.float32
         batch = x.shape[:-1]
-        T = self._fk_matrices(x.reshape(-1, self.dof), dtype)
-        anchors = T[:, self._keep, :3, 3]
-        points = polyline_samples(anchors, self._plan)
+        out = self.pk_chain(dtype).forward_kinematics(x.reshape(-1, self.dof).to(dtype), frame_indices=self._frame_indices(dtype))
+        T = torch.stack([out[name].get_matrix() for name in self.FRAMES], dim=1)
         return SkeletonPose(
-            points.reshape(*batch, 6, 3), T[:, -1, :3, 3].reshape(*batch, 3), T[:, -1, :3, :3].reshape(*batch, 3, 3)
+            T[:, :-1, :3, 3].reshape(*batch, 6, 3), T[:, -1, :3, 3].reshape(*batch, 3), T[:, -1, :3, :3].reshape(*batch, 3, 3)
         )
 
 
@@ -306,10 +282,6 @@ class ContinuumEmbodiment(Embodiment):
     def __init__(self, config: EmbodimentConfig, gripper_params: dict):
         self.geometry = continuum_geometry(config, gripper_params)
         super().__init__(config, gripper_params)
-
-    @property
-    def arc_length(self) -> float:
-        return self.geometry.plan.total_length
 
     @functools.cached_property
     def kinematic_joint_names(self) -> tuple[str, ...]:

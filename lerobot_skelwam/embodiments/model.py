@@ -6,7 +6,7 @@ the flange) and marker sites (group 5, invisible by default):
 - ``skelwam_base``: the mounted base, origin of the centerline;
 - ``skelwam_flange``, ``skelwam_tcp``: the flange and TCP frames (TCP z = approach, y = finger travel);
 - ``skelwam_anchor_<joint>`` (rigid arms): each arm joint's anchor, a point on its axis;
-- ``skelwam_sample_<i>`` (continuum arm only): the six centerline samples.
+- ``skelwam_sample_<i>``: the six centerline samples p_0..p_5 (each a fixed point of one body).
 
 ``kinematic_xml`` strips that spec to bodies, arm joints and sites (no meshes, no actuators), the
 description pytorch-kinematics and Placo load.
@@ -14,9 +14,13 @@ description pytorch-kinematics and Placo load.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
+import torch
 
+from ..skeleton.centerline import ArcLengthPlan, drop_coincident_anchors, polyline_samples
 from .config import BodyPose, EmbodimentConfig
 from .dh_model import build_dh_spec
 from .gripper import FINGER_JOINTS, GRIPPER_BODY, attach_parallel_jaw, couple_fingers
@@ -57,8 +61,15 @@ def continuum_geometry(cfg: EmbodimentConfig, gripper_params: dict) -> Continuum
     )
 
 
-def build_model_spec(cfg: EmbodimentConfig, gripper_params: dict) -> tuple[mujoco.MjSpec, str]:
-    """The embodiment's full model (arm, gripper, marker sites); returns (spec, base body name)."""
+@dataclass
+class BuiltModel:
+    spec: mujoco.MjSpec
+    base_body: str
+    arc_length: float  # metres, total length S of the centerline curve
+
+
+def build_model_spec(cfg: EmbodimentConfig, gripper_params: dict) -> BuiltModel:
+    """The embodiment's full model: arm, gripper and marker sites."""
     source = cfg.model["source"]
     if source == "menagerie":
         spec = menagerie_spec(cfg.model["robot"], cfg.model["entry"])
@@ -72,6 +83,7 @@ def build_model_spec(cfg: EmbodimentConfig, gripper_params: dict) -> tuple[mujoc
         spec, base, samples = build_pcc_spec(cfg.name, geometry, cfg.arm_joints, cfg.position_limits, float(cfg.model["radius"]))
         for i, (body, pos) in samples.items():
             _add_marker(_body(spec, body, cfg), sample_site(i), pos)
+        arc_length = geometry.plan.total_length
     if source != "pcc":
         for name in cfg.arm_joints:
             joint = spec.joint(name)
@@ -88,7 +100,36 @@ def build_model_spec(cfg: EmbodimentConfig, gripper_params: dict) -> tuple[mujoc
     else:
         tcp = cfg.gripper.tcp
     _add_marker(_body(spec, tcp.body, cfg), SITE_TCP, tcp.pos, tcp.quat)
-    return spec, base
+    if source != "pcc":
+        arc_length = _add_polyline_sample_sites(spec, cfg.arm_joints, base)
+    return BuiltModel(spec, base, arc_length)
+
+
+def _add_polyline_sample_sites(spec: mujoco.MjSpec, arm_joints: tuple[str, ...], base: str) -> float:
+    """Sites at the six arc-length samples of a rigid arm's centerline; returns its length S.
+
+    The polyline runs through the base origin, the joint anchors and the TCP. The segment that ends
+    at anchor m is fixed in the body of anchor m - 1 (joint m turns about a line through anchor m),
+    so every sample is a constant point of one body and the segment lengths never change.
+    """
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    joint_bodies = [model.joint(j).bodyid[0] for j in arm_joints]
+    anchor_bodies = [model.body(base).id, *joint_bodies]  # body holding anchor m (base origin is anchor 0)
+    anchors = torch.from_numpy(
+        np.array([data.xpos[anchor_bodies[0]], *(data.xanchor[model.joint(j).id] for j in arm_joints), data.site(SITE_TCP).xpos])
+    )
+    keep = drop_coincident_anchors(anchors)
+    kept = anchors[keep]
+    plan = ArcLengthPlan.from_piece_lengths((kept[1:] - kept[:-1]).norm(dim=-1).tolist())
+    points = polyline_samples(kept, plan).numpy()
+    for i, (piece, p_world) in enumerate(zip(plan.piece, points)):
+        host = anchor_bodies[keep[piece + 1] - 1]
+        R_world_host = data.xmat[host].reshape(3, 3)
+        pos = R_world_host.T @ (p_world - data.xpos[host])
+        _add_marker(spec.body(model.body(host).name), sample_site(i), pos)
+    return plan.total_length
 
 
 def gripper_joint_names(cfg: EmbodimentConfig) -> tuple[str, ...]:
