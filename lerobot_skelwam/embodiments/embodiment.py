@@ -23,7 +23,7 @@ from ..skeleton.centerline import NUM_CENTERLINE_SAMPLES, centerline_length
 from ..skeleton.task_frame import TaskFrame
 from .config import EmbodimentConfig
 from .model import SITE_TCP, BuiltModel, build_model_spec, sample_site, continuum_geometry, gripper_joint_names, kinematic_xml
-from .pcc_model import closed_form_frames, closed_form_samples, sim_joint_positions
+from .pcc_model import closed_form_kinematics, sim_joint_positions
 
 
 @dataclass
@@ -295,5 +295,6 @@ class ContinuumEmbodiment(Embodiment):
     def forward(self, x: torch.Tensor) -> SkeletonPose:
         x = self.check_configuration(x)
         x = x if x.is_floating_point() else x.double()
-        R_tcp, p_tcp = closed_form_frames(self.geometry, x)[-1]
-        return SkeletonPose(closed_form_samples(self.geometry, x), p_tcp, R_tcp)
+        frames, points = closed_form_kinematics(self.geometry, x)
+        R_tcp, p_tcp = frames[-1]
+        return SkeletonPose(points, p_tcp, R_tcp)

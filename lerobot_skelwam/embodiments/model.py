@@ -162,7 +162,7 @@ def kinematic_xml(spec: mujoco.MjSpec, keep_joints: set[str]) -> str:
 
 
 def _move_sites_to_moving_bodies(spec: mujoco.MjSpec) -> None:
-    """Re-parent every site of a jointless body to its nearest ancestor that moves (or the world),
+    """Re-parent every site of a jointless body to its nearest ancestor that moves (or the root body),
     at the same pose. Pinocchio's MJCF parser (Placo) drops sites of bodies welded to their parent."""
     model = spec.compile()
     data = mujoco.MjData(model)
@@ -170,7 +170,7 @@ def _move_sites_to_moving_bodies(spec: mujoco.MjSpec) -> None:
     for site in list(spec.sites):
         sid = model.site(site.name).id
         body = anchor = int(model.site_bodyid[sid])
-        while anchor != 0 and model.body_jntnum[anchor] == 0:
+        while model.body_parentid[anchor] != 0 and model.body_jntnum[anchor] == 0:
             anchor = int(model.body_parentid[anchor])
         if anchor == body:
             continue
@@ -180,5 +180,5 @@ def _move_sites_to_moving_bodies(spec: mujoco.MjSpec) -> None:
         mujoco.mju_mat2Quat(quat, (R_world_anchor.T @ data.site_xmat[sid].reshape(3, 3)).flatten())
         name, size, group = site.name, list(site.size), site.group
         spec.delete(site)
-        parent = spec.worldbody if anchor == 0 else spec.body(model.body(anchor).name)
+        parent = spec.body(model.body(anchor).name)
         parent.add_site(name=name, pos=pos.tolist(), quat=quat.tolist(), size=size, group=group)

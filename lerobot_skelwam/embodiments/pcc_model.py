@@ -89,22 +89,33 @@ def sim_joint_positions(geometry: ContinuumGeometry, x: torch.Tensor) -> torch.T
     return torch.cat(out, dim=-1)
 
 
-def closed_form_frames(geometry: ContinuumGeometry, x: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
-    """Poses (R, p) in the base frame at the start of every centerline piece and at the TCP.
+def closed_form_kinematics(
+    geometry: ContinuumGeometry, x: torch.Tensor
+) -> tuple[list[tuple[torch.Tensor, torch.Tensor]], torch.Tensor]:
+    """Exact PCC forward kinematics in the base frame.
 
-    Returns n_pieces + 1 frames: base origin, section starts, roll-stage start, flange, TCP.
+    Returns the poses (R, p) at the start of every centerline piece and at the TCP (base origin,
+    section starts, roll-stage start, flange, TCP) and the six arc-length samples (..., 6, 3).
+    All arcs (whole sections and the partial arcs up to samples) go through one batched call.
     """
+    S = geometry.num_sections
+    plan = geometry.plan
+    arc_samples = [(i, piece - 1, frac) for i, (piece, frac) in enumerate(zip(plan.piece, plan.fraction)) if 1 <= piece <= S]
+    bends = x[..., : 2 * S].unflatten(-1, (S, 2))
+    fracs = torch.tensor([1.0] * S + [f for _, _, f in arc_samples], dtype=x.dtype, device=x.device)
+    sections = list(range(S)) + [s for _, s, _ in arc_samples]
+    lengths = torch.tensor([geometry.section_lengths[s] for s in sections], dtype=x.dtype, device=x.device) * fracs
+    R_arc, p_arc = pcc_arc_transform(bends[..., sections, :] * fracs[:, None], lengths)
+
     batch = x.shape[:-1]
     R = torch.eye(3, dtype=x.dtype, device=x.device).expand(*batch, 3, 3)
     p = torch.zeros(*batch, 3, dtype=x.dtype, device=x.device)
-    ez = torch.tensor([0.0, 0.0, 1.0], dtype=x.dtype, device=x.device)
     frames = [(R, p)]
     p = p + geometry.base_length * R[..., :, 2]
     frames.append((R, p))
-    for s in range(geometry.num_sections):
-        R_arc, p_arc = pcc_arc_transform(x[..., 2 * s : 2 * s + 2], geometry.section_lengths[s])
-        p = p + (R @ p_arc[..., None])[..., 0]
-        R = R @ R_arc
+    for s in range(S):
+        p = p + (R @ p_arc[..., s, :, None])[..., 0]
+        R = R @ R_arc[..., s, :, :]
         frames.append((R, p))
     roll = x[..., -1]
     c, s_ = torch.cos(roll), torch.sin(roll)
@@ -113,27 +124,17 @@ def closed_form_frames(geometry: ContinuumGeometry, x: torch.Tensor) -> list[tup
     R = R @ Rz
     p = p + geometry.tool_length * R[..., :, 2]
     frames.append((R, p))
-    p = p + geometry.tcp_length * (R @ ez)
-    frames.append((R, p))
-    return frames
+    frames.append((R, p + geometry.tcp_length * R[..., :, 2]))
 
-
-def closed_form_samples(geometry: ContinuumGeometry, x: torch.Tensor) -> torch.Tensor:
-    """The six arc-length centerline samples (..., 6, 3), metres, base frame: exact PCC arcs."""
-    frames = closed_form_frames(geometry, x)
-    plan = geometry.plan
-    points = []
-    for piece, frac in zip(plan.piece, plan.fraction):
-        R0, p0 = frames[piece]
-        is_arc = 1 <= piece <= geometry.num_sections
-        if is_arc:
-            s = piece - 1
-            _, p_local = pcc_arc_transform(x[..., 2 * s : 2 * s + 2] * frac, geometry.section_lengths[s] * frac)
-            points.append(p0 + (R0 @ p_local[..., None])[..., 0])
-        else:
-            p1 = frames[piece + 1][1]
-            points.append(p0 + frac * (p1 - p0))
-    return torch.stack(points, dim=-2)
+    points = [None] * len(plan.piece)
+    for k, (i, s, _) in enumerate(arc_samples):
+        R0, p0 = frames[s + 1]
+        points[i] = p0 + (R0 @ p_arc[..., S + k, :, None])[..., 0]
+    for i, (piece, frac) in enumerate(zip(plan.piece, plan.fraction)):
+        if points[i] is None:  # on a straight piece
+            p0, p1 = frames[piece][1], frames[piece + 1][1]
+            points[i] = p0 + frac * (p1 - p0)
+    return frames, torch.stack(points, dim=-2)
 
 
 def _moving_body(parent: mujoco.MjsBody, name: str, pos=(0.0, 0.0, 0.0)) -> mujoco.MjsBody:

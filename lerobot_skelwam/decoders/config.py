@@ -1,0 +1,29 @@
+"""Decoder settings (paper eq. 4): TCP first, soft centerline posture, continuity, limits."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass
+class DecoderConfig:
+    # soft posture guidance: weights w_1..w_4 of the interior centerline samples (p_0 is the fixed base)
+    body_weights: tuple[float, float, float, float] = (1e-3, 1e-3, 1e-3, 1e-3)
+    continuity_weight: float = 1e-5  # lambda_q on ||x - x_prev||^2
+    regularization: float = 1e-7
+    orientation_weight: float = 1.0  # TCP orientation weight relative to position (rad vs m)
+    max_iterations: int = 60
+    # step limiting: the TCP goal moves at most this far per iteration, so a far target never
+    # makes one linearised step infeasible
+    max_step_position: float = 0.03  # metres
+    max_step_orientation: float = math.radians(10.0)  # radians
+    # iterations stop when the TCP error and the joint update fall below these
+    converge_position: float = 2e-5  # metres
+    converge_orientation: float = 2e-4  # radians
+    converge_update: float = 1e-5  # radians per iteration
+    # a state counts as reached within these
+    reach_position: float = 1e-3  # metres
+    reach_orientation: float = math.radians(0.5)  # radians
+    # seconds between consecutive chunk states; bounds |x - x_prev| by the velocity limits (None: no bound)
+    control_dt: float | None = None

@@ -1,0 +1,111 @@
+"""Continuum-arm decoder: damped least squares on the PCC coordinates (paper eq. 4).
+
+Unknowns: the two bending angles of every section and the tool roll, kept inside their limits.
+Residual (square-root weights): TCP position and orientation (priority, weight 1), the interior
+centerline samples against their references (sqrt(w_i)), and continuity to the previous command
+(sqrt(lambda_q)). Kinematics come from the differentiable closed-form PCC model, traced once with
+TorchScript; the Jacobian is taken by one batched forward-difference evaluation per iteration.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import torch
+
+from ..embodiments import ContinuumEmbodiment
+from ..embodiments.pcc_model import closed_form_kinematics
+from .base import Decoder
+from .target import SkeletonTarget
+
+_FD_STEP = 1e-7  # radians
+_MAX_COORDINATE_STEP = 0.1  # radians per iteration
+_STAGNATION = 1e-3  # stop when an iteration lowers the cost by less than this fraction
+_INTERIOR = slice(1, 5)
+
+
+def _angle(R_goal: np.ndarray, R: np.ndarray) -> float:
+    return float(np.arccos(np.clip((np.trace(R_goal.T @ R) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+class PCCDecoder(Decoder):
+    """Decoder for ``ContinuumEmbodiment``; ``use_body=False`` drops the centerline objective."""
+
+    def __init__(self, embodiment: ContinuumEmbodiment, *args, **kwargs):
+        super().__init__(embodiment, *args, **kwargs)
+        geometry = embodiment.geometry
+        self._dof = embodiment.dof
+
+        def kinematics(x: torch.Tensor) -> torch.Tensor:
+            frames, points = closed_form_kinematics(geometry, x)
+            R, p = frames[-1]
+            return torch.cat([p, R.flatten(-2), points[..., _INTERIOR, :].flatten(-2)], dim=-1)
+
+        example = torch.zeros(self._dof + 1, self._dof, dtype=torch.float64)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self._kinematics = torch.jit.trace(kinematics, (example,))
+        self._perturbation = np.vstack([np.zeros(self._dof), _FD_STEP * np.eye(self._dof)])
+        self._lo, self._hi = self._limits[:, 0].numpy(), self._limits[:, 1].numpy()
+
+    def _evaluate(self, x: np.ndarray) -> np.ndarray:
+        """(dof + 1, 24) kinematics at x and at x + h e_j (p 3, R 9, interior samples 12)."""
+        return self._kinematics(torch.from_numpy(x[None] + self._perturbation)).numpy()
+
+    def _residuals(self, K: np.ndarray, X: np.ndarray, goal, x_prev: np.ndarray, use_body: bool) -> np.ndarray:
+        """Residual rows (n, m) for kinematics rows K (n, 24) at coordinates X (n, dof)."""
+        p_goal, R_goal, points_goal = goal
+        c = self.config
+        E = np.einsum("ji,njk->nik", R_goal, K[:, 3:12].reshape(-1, 3, 3))  # R_goal^T R
+        vee = 0.5 * np.stack([E[:, 2, 1] - E[:, 1, 2], E[:, 0, 2] - E[:, 2, 0], E[:, 1, 0] - E[:, 0, 1]], axis=1)
+        parts = [K[:, 0:3] - p_goal, c.orientation_weight * vee]
+        if use_body:
+            parts.append(np.sqrt(np.repeat(np.asarray(c.body_weights), 3)) * (K[:, 12:24] - points_goal))
+        parts.append(np.sqrt(c.continuity_weight) * (X - x_prev))
+        return np.concatenate(parts, axis=1)
+
+    def _solve(self, target: SkeletonTarget, x_start, x_prev, use_body: bool):
+        c = self.config
+        goal = (
+            target.p_base_tcp.numpy(),
+            target.R_base_tcp.numpy(),
+            target.points_base[_INTERIOR].numpy().reshape(-1) if use_body else None,
+        )
+        x, x_prev_np = np.clip(x_start.numpy(), self._lo, self._hi), x_prev.numpy()
+        damping, best = 1e-3, None  # best: (cost, x, r, J) of the lowest-cost point so far
+        iterations = 0
+        for iterations in range(1, c.max_iterations + 1):
+            # one batched evaluation gives the residual at x and the forward-difference Jacobian
+            X = x[None] + self._perturbation
+            rows = self._residuals(self._kinematics(torch.from_numpy(X)).numpy(), X, goal, x_prev_np, use_body)
+            r = rows[0]
+            cost = float(r @ r)
+            if best is not None and cost > best[0]:  # the step made things worse: back, more damping
+                damping *= 10.0
+                _, x, r, J = best
+            else:
+                J = (rows[1:] - r).T / _FD_STEP
+                damping = max(damping / 3.0, 1e-7)
+                previous_cost = best[0] if best is not None else np.inf
+                best = (cost, x, r, J)
+                if previous_cost - cost < _STAGNATION * cost:  # the weighted optimum (or a limit) is reached
+                    break
+            if damping > 1e8:
+                break
+            H = J.T @ J
+            dx = -np.linalg.solve(H + damping * (np.diag(np.diag(H)) + 1e-9 * np.eye(self._dof)), J.T @ r)
+            dx *= min(1.0, _MAX_COORDINATE_STEP / max(np.abs(dx).max(), 1e-12))
+            x = np.clip(x + dx, self._lo, self._hi)
+        x = best[1]
+        return torch.from_numpy(x), iterations
+
+    def _errors(self, target: SkeletonTarget, x):
+        k = self._evaluate(x.numpy())[0]
+        pos = float(np.linalg.norm(k[0:3] - target.p_base_tcp.numpy()))
+        ori = _angle(target.R_base_tcp.numpy(), k[3:12].reshape(3, 3))
+        residual = None
+        if target.points_base is not None:
+            d = k[12:24].reshape(4, 3) - target.points_base[_INTERIOR].numpy()
+            residual = float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
+        return pos, ori, residual
