@@ -13,6 +13,7 @@ from .result import DecodeResult, DecodeStatus
 from .target import SkeletonTarget, TargetMapper
 
 LIMIT_ACTIVE = 1e-6  # radians; a coordinate this close to a bound counts as on it
+_RZ_PI = torch.diag(torch.tensor([-1.0, -1.0, 1.0], dtype=torch.float64))
 
 
 class Decoder(abc.ABC):
@@ -67,34 +68,70 @@ class Decoder(abc.ABC):
             x = result.x
         return results
 
-    def decode_target(self, target: SkeletonTarget, x_current, x_prev=None) -> DecodeResult:
+    def initialize(self, z, x_preferred=None, num_seeds: int = 16, seed: int = 0) -> DecodeResult:
+        """Multi-start decoding of a first state (no previous command): tries ``x_preferred``
+        (default home) and ``num_seeds`` random configurations, and returns the reached solution
+        nearest ``x_preferred`` (else the one with the smallest TCP error). For resets, not for control."""
+        e = self.embodiment
+        x_preferred = e.home if x_preferred is None else e.check_configuration(torch.as_tensor(x_preferred, dtype=torch.float64))
+        target = self.targets.from_state(z)
+        starts = torch.cat([x_preferred[None], e.random_configurations(num_seeds, torch.Generator().manual_seed(seed))])
+        results = [self.decode_target(target, x0, x_preferred, bound_velocity=False) for x0 in starts]
+        reached = [r for r in results if r.reached]
+        if reached:
+            return min(reached, key=lambda r: float((r.x - x_preferred).norm()))
+        return min(results, key=lambda r: (r.tcp_position_error, r.tcp_orientation_error))
+
+    def decode_target(self, target: SkeletonTarget, x_current, x_prev=None, bound_velocity: bool = True) -> DecodeResult:
+        """Decode a base-frame target. ``bound_velocity=False`` skips the per-state velocity bound (resets)."""
         e = self.embodiment
         x_current = e.clip_to_limits(e.check_configuration(torch.as_tensor(x_current, dtype=torch.float64)))
         x_prev = x_current if x_prev is None else e.check_configuration(torch.as_tensor(x_prev, dtype=torch.float64))
-        x, iterations = self._solve(target, x_current, x_prev, self.use_body and target.points_base is not None)
-        x = torch.nan_to_num(x, nan=0.0).to(torch.float64)
-        if not torch.isfinite(x).all():
-            x = x_current.clone()
-        x = e.clip_to_limits(x)
-        step_clipped = False
-        if self.config.control_dt is not None:
-            bounded = e.clip_step(x, x_prev, self.config.control_dt)
-            step_clipped = bool((bounded - x).abs().max() > LIMIT_ACTIVE)
-            x = bounded
+        if self.config.symmetric_jaw:
+            target = self._nearest_jaw_flip(target, x_current)
+        # per-state box: position limits, and the velocity limits around the previous command
+        bounds = self._limits.clone()
+        if bound_velocity and self.config.control_dt is not None:
+            max_step = e.velocity_limits * self.config.control_dt
+            bounds[:, 0] = torch.maximum(bounds[:, 0], x_prev - max_step)
+            bounds[:, 1] = torch.minimum(bounds[:, 1], x_prev + max_step)
+            bounds[:, 0] = torch.minimum(bounds[:, 0], bounds[:, 1])  # x_prev itself outside the limits
+        x_start = torch.maximum(torch.minimum(x_current, bounds[:, 1]), bounds[:, 0])
+        x, iterations = self._solve(target, x_start, x_prev, self.use_body and target.points_base is not None, bounds)
+        x = torch.nan_to_num(x.to(torch.float64), nan=0.0)
+        x = torch.maximum(torch.minimum(x, bounds[:, 1]), bounds[:, 0])
         pos_err, ori_err, residual = self._errors(target, x)
+        at_bound = torch.stack([(x - bounds[:, 0]) < LIMIT_ACTIVE, (bounds[:, 1] - x) < LIMIT_ACTIVE], dim=1)
+        velocity_limited = bool((at_bound & ((bounds - self._limits).abs() > LIMIT_ACTIVE)).any())
         c = self.config
         if pos_err <= c.reach_position and ori_err <= c.reach_orientation:
             status = DecodeStatus.REACHED
-        elif step_clipped or bool(((x - self._limits[:, 0]) < LIMIT_ACTIVE).any() or ((self._limits[:, 1] - x) < LIMIT_ACTIVE).any()):
+        elif bool(at_bound.any()):
             status = DecodeStatus.CLIPPED
         else:
             status = DecodeStatus.UNREACHABLE
-        return DecodeResult(x, pos_err, ori_err, residual, iterations, status)
+        return DecodeResult(x, pos_err, ori_err, residual, iterations, status, velocity_limited)
+
+    def _nearest_jaw_flip(self, target: SkeletonTarget, x: torch.Tensor) -> SkeletonTarget:
+        """A parallel jaw turned by pi about its approach axis grasps the same way: aim for whichever
+        of the two TCP orientations is nearer the current one."""
+        R_now = torch.from_numpy(self._tcp_rotation(x))
+        R_flip = target.R_base_tcp @ _RZ_PI
+        if torch.trace(R_now.T @ R_flip) > torch.trace(R_now.T @ target.R_base_tcp):
+            return SkeletonTarget(target.p_base_tcp, R_flip, target.points_base, target.jaw)
+        return target
 
     # ---- to implement -------------------------------------------------------------------------
     @abc.abstractmethod
-    def _solve(self, target: SkeletonTarget, x_start: torch.Tensor, x_prev: torch.Tensor, use_body: bool) -> tuple[torch.Tensor, int]:
-        """Joint solution and the number of iterations used; ``use_body``: pull the interior samples to the references."""
+    def _tcp_rotation(self, x: torch.Tensor):
+        """TCP rotation (3, 3) numpy array, base frame, at configuration ``x``."""
+
+    @abc.abstractmethod
+    def _solve(
+        self, target: SkeletonTarget, x_start: torch.Tensor, x_prev: torch.Tensor, use_body: bool, bounds: torch.Tensor
+    ) -> tuple[torch.Tensor, int]:
+        """Joint solution within ``bounds`` (dof, 2) and the iterations used; ``use_body``: pull the
+        interior samples to their references."""
 
     @abc.abstractmethod
     def _errors(self, target: SkeletonTarget, x: torch.Tensor) -> tuple[float, float, float | None]:

@@ -25,5 +25,7 @@ class DecoderConfig:
     # a state counts as reached within these
     reach_position: float = 1e-3  # metres
     reach_orientation: float = math.radians(0.5)  # radians
+    # the jaw is symmetric: a TCP turned by pi about its approach (z) axis is an equally good goal
+    symmetric_jaw: bool = True
     # seconds between consecutive chunk states; bounds |x - x_prev| by the velocity limits (None: no bound)
     control_dt: float | None = None

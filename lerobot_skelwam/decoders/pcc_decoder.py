@@ -22,6 +22,7 @@ from .target import SkeletonTarget
 _FD_STEP = 1e-7  # radians
 _MAX_COORDINATE_STEP = 0.1  # radians per iteration
 _STAGNATION = 1e-3  # stop when an iteration lowers the cost by less than this fraction
+_POLISH = 1e-4
 _INTERIOR = slice(1, 5)
 
 
@@ -47,38 +48,43 @@ class PCCDecoder(Decoder):
             warnings.simplefilter("ignore")
             self._kinematics = torch.jit.trace(kinematics, (example,))
         self._perturbation = np.vstack([np.zeros(self._dof), _FD_STEP * np.eye(self._dof)])
-        self._lo, self._hi = self._limits[:, 0].numpy(), self._limits[:, 1].numpy()
 
     def _evaluate(self, x: np.ndarray) -> np.ndarray:
         """(dof + 1, 24) kinematics at x and at x + h e_j (p 3, R 9, interior samples 12)."""
         return self._kinematics(torch.from_numpy(x[None] + self._perturbation)).numpy()
 
-    def _residuals(self, K: np.ndarray, X: np.ndarray, goal, x_prev: np.ndarray, use_body: bool) -> np.ndarray:
-        """Residual rows (n, m) for kinematics rows K (n, 24) at coordinates X (n, dof)."""
+    def _residuals(self, K: np.ndarray, X: np.ndarray, goal, x_prev: np.ndarray, use_body: bool, soft: float) -> np.ndarray:
+        """Residual rows (n, m) for kinematics rows K (n, 24) at coordinates X (n, dof); ``soft`` scales
+        the posture and continuity terms."""
         p_goal, R_goal, points_goal = goal
         c = self.config
         E = np.einsum("ji,njk->nik", R_goal, K[:, 3:12].reshape(-1, 3, 3))  # R_goal^T R
         vee = 0.5 * np.stack([E[:, 2, 1] - E[:, 1, 2], E[:, 0, 2] - E[:, 2, 0], E[:, 1, 0] - E[:, 0, 1]], axis=1)
         parts = [K[:, 0:3] - p_goal, c.orientation_weight * vee]
         if use_body:
-            parts.append(np.sqrt(np.repeat(np.asarray(c.body_weights), 3)) * (K[:, 12:24] - points_goal))
-        parts.append(np.sqrt(c.continuity_weight) * (X - x_prev))
+            parts.append(np.sqrt(soft * np.repeat(np.asarray(c.body_weights), 3)) * (K[:, 12:24] - points_goal))
+        parts.append(np.sqrt(soft * c.continuity_weight) * (X - x_prev))
         return np.concatenate(parts, axis=1)
 
-    def _solve(self, target: SkeletonTarget, x_start, x_prev, use_body: bool):
+    def _solve(self, target: SkeletonTarget, x_start, x_prev, use_body: bool, bounds):
         c = self.config
         goal = (
             target.p_base_tcp.numpy(),
             target.R_base_tcp.numpy(),
             target.points_base[_INTERIOR].numpy().reshape(-1) if use_body else None,
         )
-        x, x_prev_np = np.clip(x_start.numpy(), self._lo, self._hi), x_prev.numpy()
+        lo, hi = bounds[:, 0].numpy(), bounds[:, 1].numpy()
+        x, x_prev_np = np.clip(x_start.numpy(), lo, hi), x_prev.numpy()
         damping, best = 1e-3, None  # best: (cost, x, r, J) of the lowest-cost point so far
+        # Two phases: the weighted problem, then (if the TCP is not yet there) a polish with the soft
+        # terms scaled down by POLISH, so the TCP keeps its priority over posture and continuity.
+        soft = 1.0
         iterations = 0
         for iterations in range(1, c.max_iterations + 1):
             # one batched evaluation gives the residual at x and the forward-difference Jacobian
             X = x[None] + self._perturbation
-            rows = self._residuals(self._kinematics(torch.from_numpy(X)).numpy(), X, goal, x_prev_np, use_body)
+            K = self._kinematics(torch.from_numpy(X)).numpy()
+            rows = self._residuals(K, X, goal, x_prev_np, use_body, soft)
             r = rows[0]
             cost = float(r @ r)
             if best is not None and cost > best[0]:  # the step made things worse: back, more damping
@@ -90,15 +96,24 @@ class PCCDecoder(Decoder):
                 previous_cost = best[0] if best is not None else np.inf
                 best = (cost, x, r, J)
                 if previous_cost - cost < _STAGNATION * cost:  # the weighted optimum (or a limit) is reached
-                    break
+                    tcp_there = (
+                        np.linalg.norm(K[0, 0:3] - goal[0]) < c.converge_position
+                        and _angle(goal[1], K[0, 3:12].reshape(3, 3)) < c.converge_orientation
+                    )
+                    if tcp_there or soft < 1.0:
+                        break
+                    soft, best, damping = _POLISH, None, 1e-3
             if damping > 1e8:
                 break
             H = J.T @ J
             dx = -np.linalg.solve(H + damping * (np.diag(np.diag(H)) + 1e-9 * np.eye(self._dof)), J.T @ r)
             dx *= min(1.0, _MAX_COORDINATE_STEP / max(np.abs(dx).max(), 1e-12))
-            x = np.clip(x + dx, self._lo, self._hi)
-        x = best[1]
+            x = np.clip(x + dx, lo, hi)
+        x = best[1] if best is not None else x
         return torch.from_numpy(x), iterations
+
+    def _tcp_rotation(self, x):
+        return self._evaluate(x.numpy())[0, 3:12].reshape(3, 3)
 
     def _errors(self, target: SkeletonTarget, x):
         k = self._evaluate(x.numpy())[0]

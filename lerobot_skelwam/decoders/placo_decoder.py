@@ -60,13 +60,10 @@ class PlacoDecoder(Decoder):
         c = self.config
         self.robot = embodiment.placo_robot()
         self._joint_names = list(embodiment.joint_names)
-        for name, (lo, hi), v in zip(self._joint_names, self._limits.tolist(), embodiment.velocity_limits.tolist()):
-            self.robot.set_joint_limits(name, lo, hi)
-            self.robot.set_velocity_limit(name, v)
         self.solver = placo.KinematicsSolver(self.robot)
         self.solver.mask_fbase(True)
         self.solver.enable_joint_limits(True)
-        self.solver.enable_velocity_limits(False)  # per-state velocity bounds are applied on the result
+        self.solver.enable_velocity_limits(False)  # velocity bounds enter as per-state joint limits
         self.tcp_task = self.solver.add_frame_task(SITE_TCP, np.eye(4))
         self._tcp_hard = True
         self.tcp_task.configure("tcp", "hard", 1.0, c.orientation_weight)
@@ -97,8 +94,10 @@ class PlacoDecoder(Decoder):
             self.tcp_task.configure("tcp", "hard" if hard else "soft", 1.0 if hard else _SOFT_TCP_WEIGHT, c.orientation_weight * (1.0 if hard else _SOFT_TCP_WEIGHT))
             self._tcp_hard = hard
 
-    def _solve(self, target: SkeletonTarget, x_start, x_prev, use_body: bool):
+    def _solve(self, target: SkeletonTarget, x_start, x_prev, use_body: bool, bounds):
         c = self.config
+        for name, (lo, hi) in zip(self._joint_names, bounds.tolist()):
+            self.robot.set_joint_limits(name, lo, hi)
         p_goal, R_goal = target.p_base_tcp.numpy(), target.R_base_tcp.numpy()
         for i, task in self.body_tasks.items():
             weight = c.body_weights[i - 1] if use_body else 0.0
@@ -134,6 +133,10 @@ class PlacoDecoder(Decoder):
                 break
         self._configure_tcp(True)
         return torch.from_numpy(self._configuration()), iterations
+
+    def _tcp_rotation(self, x):
+        self._set_configuration(x.numpy())
+        return self.robot.get_T_world_frame(SITE_TCP)[:3, :3].copy()
 
     def _errors(self, target: SkeletonTarget, x):
         self._set_configuration(x.numpy())

@@ -24,6 +24,7 @@ class DecodeResult:
     centerline_residual: float | None  # metres, RMS distance of the interior samples p_1..p_4 to their references (None: no references)
     iterations: int
     status: DecodeStatus
+    velocity_limited: bool = False  # a joint ended on its per-state velocity bound
 
     @property
     def reached(self) -> bool:

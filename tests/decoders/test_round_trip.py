@@ -1,0 +1,32 @@
+"""decode(encode(x)) from a warm start near x, on every embodiment."""
+
+import math
+
+import torch
+
+from lerobot_skelwam.decoders import make_decoder
+
+N = 200
+WARM_START_NOISE = 0.05  # radians, standard deviation per coordinate
+
+
+def test_round_trip_reaches_the_tcp_and_respects_limits(embodiment, generator):
+    e = embodiment
+    decoder = make_decoder(e)
+    x = e.random_configurations(N, generator)
+    z = e.canonical_state(x, 1.0)
+    starts = e.clip_to_limits(x + WARM_START_NOISE * torch.randn(x.shape, generator=generator, dtype=torch.float64))
+    results = [decoder.decode_state(z[i], starts[i]) for i in range(N)]
+    xs = torch.stack([r.x for r in results])
+    assert torch.isfinite(xs).all()
+    assert e.within_limits(xs).all()
+    # independent check of the reached ones with the embodiment's own FK
+    p, R = e.tcp_pose(xs)
+    p_ref, R_ref = e.tcp_pose(x)
+    pos_err = (p - p_ref).norm(dim=-1)
+    cos = ((R_ref.transpose(-1, -2) @ R).diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2
+    flipped = ((R_ref @ torch.diag(torch.tensor([-1.0, -1.0, 1.0], dtype=torch.float64))).transpose(-1, -2) @ R).diagonal(dim1=-2, dim2=-1).sum(-1)
+    ang_err = torch.minimum(torch.acos(cos.clamp(-1, 1)), torch.acos(((flipped - 1) / 2).clamp(-1, 1)))
+    ok = (pos_err <= 1e-3) & (ang_err <= math.radians(0.5))
+    assert ok.float().mean() >= 0.95, f"{e.name}: reached {ok.float().mean():.3f}"
+    assert torch.equal(ok, torch.tensor([r.reached for r in results])), "status disagrees with independent FK"
