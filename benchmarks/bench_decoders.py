@@ -1,0 +1,70 @@
+"""Decoder speed and quality per embodiment: full (TCP + posture + continuity), EEF-only, PCC.
+
+    python benchmarks/bench_decoders.py [--states 100]
+
+Each embodiment decodes a smooth path of its own (canonical states from FK of a joint-space path
+between home and a random nearby configuration), state after state, warm-started, as a policy's
+chunks are executed. Targets (2-core CPU): median <= 2 ms and p95 <= 10 ms per state for every
+rigid arm, <= 5 ms per state (median) for the PCC decoder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+import torch
+
+from lerobot_skelwam.decoders import make_decoder
+from lerobot_skelwam.embodiments import embodiment_names, load_embodiment
+
+PREFIX = 10  # states executed per chunk
+TARGET_RIGID_MEDIAN_MS, TARGET_RIGID_P95_MS, TARGET_PCC_MEDIAN_MS = 2.0, 10.0, 5.0
+
+
+def smooth_path(e, n: int, seed: int) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    goal = e.clip_to_limits(e.home + (torch.rand(e.dof, generator=g, dtype=torch.float64) - 0.5) * 0.8)
+    s = (1 - torch.cos(torch.linspace(0, math.pi, n, dtype=torch.float64))) / 2
+    return e.home + s[:, None] * (goal - e.home)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--states", type=int, default=100)
+    args = parser.parse_args()
+    print(f"{'embodiment':<14} {'decoder':<8} {'median ms':>9} {'p95 ms':>7} {'10-prefix ms':>12} {'reached':>7} {'residual m':>10}  target")
+    missed = []
+    for name in embodiment_names():
+        e = load_embodiment(name)
+        path = smooth_path(e, args.states, seed=0)
+        z = e.canonical_state(path, 1.0)
+        continuum = e.group == "continuum"
+        for kind in ("full", "eef"):
+            decoder = make_decoder(e, kind)
+            decoder.decode_state(z[0], path[0])  # warm-up (TorchScript, Placo)
+            x, times, results = path[0], [], []
+            for zi in z:
+                t0 = time.perf_counter()
+                r = decoder.decode_state(zi, x)
+                times.append(time.perf_counter() - t0)
+                results.append(r)
+                x = r.x
+            t = np.array(times) * 1e3
+            prefix = np.array([t[i : i + PREFIX].sum() for i in range(0, len(t) - PREFIX + 1, PREFIX)])
+            median, p95 = float(np.median(t)), float(np.percentile(t, 95))
+            ok = median <= TARGET_PCC_MEDIAN_MS if continuum else (median <= TARGET_RIGID_MEDIAN_MS and p95 <= TARGET_RIGID_P95_MS)
+            if not ok:
+                missed.append(f"{name}/{kind}")
+            label = ("pcc-" if continuum else "") + kind
+            reached = np.mean([r.reached for r in results])
+            residual = np.mean([r.centerline_residual for r in results])
+            print(f"{name:<14} {label:<8} {median:>9.2f} {p95:>7.2f} {np.median(prefix):>12.1f} {reached:>7.2f} {residual:>10.4f}  {'ok' if ok else 'MISSED'}")
+    print(f"targets: rigid median <= {TARGET_RIGID_MEDIAN_MS} ms and p95 <= {TARGET_RIGID_P95_MS} ms per state; PCC median <= {TARGET_PCC_MEDIAN_MS} ms")
+    print("all targets met" if not missed else f"targets missed: {', '.join(missed)}")
+
+
+if __name__ == "__main__":
+    main()
