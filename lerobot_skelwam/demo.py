@@ -56,7 +56,7 @@ def render_home(e: Embodiment, size: int) -> tuple[np.ndarray, np.ndarray]:
     return draw_centerline(rgb, uv, depth), points
 
 
-def main(argv: list[str] | None = None) -> Path:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--output-dir", type=Path, default=Path("outputs/demo"))
     parser.add_argument("--size", type=int, default=320, help="render size in pixels")
@@ -90,7 +90,6 @@ def main(argv: list[str] | None = None) -> Path:
         print(f"{e.name:<14} {e.group:<12} {e.dof:>3} {length:>8.4f}  {np.array2string(z.numpy(), precision=3, suppress_small=True, max_line_width=400)}")
     print(f"\nmontage: {montage.resolve()}")
     print(f"output folder: {args.output_dir.resolve()}")
-    return args.output_dir
 
 
 if __name__ == "__main__":
