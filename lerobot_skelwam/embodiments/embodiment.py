@@ -8,7 +8,10 @@ radians. Configurations ``x`` are (..., dof) tensors in the order of ``joint_nam
 from __future__ import annotations
 
 import abc
+import contextlib
 import functools
+import os
+import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +36,20 @@ class SkeletonPose:
     points: torch.Tensor
     p_base_tcp: torch.Tensor
     R_base_tcp: torch.Tensor
+
+
+@contextlib.contextmanager
+def _quiet_native_stdout():
+    """Silence what native code prints on file descriptor 1 (Placo announces every model it loads)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _to_world(T_world_base: torch.Tensor | None, pose: SkeletonPose) -> tuple[torch.Tensor, torch.Tensor]:
@@ -175,7 +192,7 @@ class Embodiment(abc.ABC):
         """A ``placo.RobotWrapper`` of the kinematic MJCF, floating base pinned at the origin."""
         import placo
 
-        with tempfile.TemporaryDirectory(prefix=f"skelwam_{self.name}_") as folder:
+        with tempfile.TemporaryDirectory(prefix=f"skelwam_{self.name}_") as folder, _quiet_native_stdout():
             robot = placo.RobotWrapper(str(self.write_kinematic_mjcf(folder)), placo.Flags.mjcf)
         # Pinocchio turns the root body's pose into the floating base: put it back where the MJCF has it.
         model = mujoco.MjModel.from_xml_string(self.kinematic_xml)
