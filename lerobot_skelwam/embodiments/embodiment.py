@@ -25,7 +25,7 @@ from ..skeleton.canonical_state import encode_canonical_state
 from ..skeleton.centerline import NUM_CENTERLINE_SAMPLES, centerline_length
 from ..skeleton.task_frame import TaskFrame
 from .config import EmbodimentConfig
-from .model import SITE_TCP, BuiltModel, build_model_spec, sample_site, continuum_geometry, gripper_joint_names, kinematic_xml
+from .model import SITE_TCP, BuiltModel, build_model_spec, continuum_geometry, gripper_joint_names, kinematic_xml, sample_site
 from .pcc_model import closed_form_kinematics, sim_joint_positions
 
 
@@ -189,7 +189,8 @@ class Embodiment(abc.ABC):
         return path
 
     def placo_robot(self):
-        """A ``placo.RobotWrapper`` of the kinematic MJCF, floating base pinned at the origin."""
+        """A ``placo.RobotWrapper`` of the kinematic MJCF; its floating base is set to the MJCF root pose
+        (mask it in solvers: ``solver.mask_fbase(True)``)."""
         import placo
 
         with tempfile.TemporaryDirectory(prefix=f"skelwam_{self.name}_") as folder, _quiet_native_stdout():
