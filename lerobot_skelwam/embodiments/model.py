@@ -3,10 +3,9 @@
 ``build_model_spec`` returns the arm with its gripper (native, or the shared parallel jaw on
 the flange) and marker sites (group 5, invisible by default):
 
-- ``skelwam_base``: the mounted base, origin of the centerline;
 - ``skelwam_flange``, ``skelwam_tcp``: the flange and TCP frames (TCP z = approach, y = finger travel);
-- ``skelwam_anchor_<joint>`` (rigid arms): each arm joint's anchor, a point on its axis;
-- ``skelwam_sample_<i>``: the six centerline samples p_0..p_5 (each a fixed point of one body).
+- ``skelwam_sample_<i>``: the six centerline samples p_0..p_5 (each a fixed point of one body;
+  p_0 is the mounted base's origin).
 
 ``kinematic_xml`` strips that spec to bodies, arm joints and sites (no meshes, no actuators), the
 description pytorch-kinematics and Placo load.
@@ -27,16 +26,12 @@ from .gripper import FINGER_JOINTS, GRIPPER_BODY, attach_parallel_jaw, couple_fi
 from .pcc_model import ContinuumGeometry, build_pcc_spec
 from .._assets import menagerie_spec
 
-SITE_BASE, SITE_FLANGE, SITE_TCP = "skelwam_base", "skelwam_flange", "skelwam_tcp"
+SITE_FLANGE, SITE_TCP = "skelwam_flange", "skelwam_tcp"
 MARKER_GROUP = 5
 
 
 def sample_site(i: int) -> str:
     return f"skelwam_sample_{i}"
-
-
-def anchor_site(joint: str) -> str:
-    return f"skelwam_anchor_{joint}"
 
 
 def _add_marker(body: mujoco.MjsBody, name: str, pos=(0, 0, 0), quat=(1, 0, 0, 0)) -> None:
@@ -84,13 +79,10 @@ def build_model_spec(cfg: EmbodimentConfig, gripper_params: dict) -> BuiltModel:
         for i, (body, pos) in samples.items():
             _add_marker(_body(spec, body, cfg), sample_site(i), pos)
         arc_length = geometry.plan.total_length
-    if source != "pcc":
-        for name in cfg.arm_joints:
-            joint = spec.joint(name)
-            if joint is None:
-                raise ValueError(f"{cfg.path}: the model has no joint named {name!r}")
-            _add_marker(joint.parent, anchor_site(name), joint.pos)
-    _add_marker(_body(spec, base, cfg), SITE_BASE)
+    missing = [name for name in cfg.arm_joints if source != "pcc" and spec.joint(name) is None]
+    if missing:
+        raise ValueError(f"{cfg.path}: the model has no joints named {missing}")
+    _body(spec, base, cfg)
     flange = cfg.flange
     _add_marker(_body(spec, flange.body, cfg), SITE_FLANGE, flange.pos, flange.quat)
     if cfg.gripper.type == "shared":
