@@ -44,6 +44,7 @@ test: install
 bench: install
 	$(VENV)/bin/python benchmarks/bench_skeleton.py
 	$(VENV)/bin/python benchmarks/bench_decoders.py
+	$(VENV)/bin/python benchmarks/bench_policy.py
 
 clean:
 	rm -rf $(VENV) outputs build *.egg-info

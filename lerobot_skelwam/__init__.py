@@ -1,5 +1,6 @@
 """lerobot-skelwam: cross-embodiment manipulation in a canonical whole-body skeleton space."""
 
-from .embodiments import Embodiment, load_embodiment, embodiment_names
+from .embodiments import Embodiment, embodiment_names, load_embodiment
+from .policies.skelwam import SkelWAMConfig  # registers policy type `skelwam` with LeRobot
 
-__all__ = ["Embodiment", "load_embodiment", "embodiment_names"]
+__all__ = ["Embodiment", "load_embodiment", "embodiment_names", "SkelWAMConfig"]

@@ -27,6 +27,20 @@ def robot_configs_dir() -> Path:
     return Path(str(importlib.resources.files("lerobot_skelwam.robot_configs")))
 
 
+def policy_configs_dir() -> Path:
+    """Folder holding the SkelWAM training configurations (shipped in the wheel)."""
+    return Path(str(importlib.resources.files("lerobot_skelwam.policy_configs")))
+
+
+def policy_config_path(name: str) -> Path:
+    """Path of training configuration ``name`` (file stem, e.g. ``skelwam_tiny_stage_a``)."""
+    path = policy_configs_dir() / f"{name}.json"
+    if not path.is_file():
+        known = sorted(p.stem for p in policy_configs_dir().glob("*.json"))
+        raise FileNotFoundError(f"unknown SkelWAM training configuration {name!r}; known: {known}")
+    return path
+
+
 def menagerie_spec(robot: str, entry: str) -> mujoco.MjSpec:
     """Load Menagerie model ``robot`` (folder name) at entry point ``entry`` as an editable spec."""
     import mujoco_menagerie

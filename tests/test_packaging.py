@@ -37,7 +37,7 @@ def test_lerobot_clis_start_with_the_plugin_imported(cli):
 
 
 @pytest.mark.slow
-def test_plain_wheel_ships_robot_configs_and_works_outside_the_source_tree(tmp_path):
+def test_plain_wheel_ships_robot_and_policy_configs_and_works_outside_the_source_tree(tmp_path):
     subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp_path / "dist"), str(REPO)],
         check=True, capture_output=True,
@@ -47,13 +47,16 @@ def test_plain_wheel_ships_robot_configs_and_works_outside_the_source_tree(tmp_p
     yamls = sorted(Path(n).name for n in names if n.startswith("lerobot_skelwam/robot_configs/") and n.endswith(".yaml"))
     assert len(yamls) == 12 and "parallel_jaw.yaml" in yamls
     assert "lerobot_policy_skelwam.py" in names
+    presets = sorted(Path(n).stem for n in names if n.startswith("lerobot_skelwam/policy_configs/") and n.endswith(".json"))
+    assert presets == ["skelwam_stage_a", "skelwam_stage_b", "skelwam_tiny_stage_a", "skelwam_tiny_stage_b"]
     site = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)], check=True, capture_output=True)
     code = (
         "import lerobot_skelwam as s; print(s.__file__); "
-        "print(len(s.embodiment_names())); print(s.load_embodiment('jaka_mini2').canonical_state(s.load_embodiment('jaka_mini2').home, 1.0).shape)"
+        "print(len(s.embodiment_names())); print(s.load_embodiment('jaka_mini2').canonical_state(s.load_embodiment('jaka_mini2').home, 1.0).shape); "
+        "print(s.SkelWAMConfig.from_preset('skelwam_tiny_stage_b').stage)"
     )
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env={**__import__("os").environ, "PYTHONPATH": str(site)},
                          capture_output=True, text=True, check=True)
-    file, count, shape = out.stdout.strip().splitlines()[-3:]
-    assert file.startswith(str(site)) and count == "11" and shape == "torch.Size([25])"
+    file, count, shape, stage = out.stdout.strip().splitlines()[-4:]
+    assert file.startswith(str(site)) and count == "11" and shape == "torch.Size([25])" and stage == "B"

@@ -42,9 +42,26 @@ class SkeletonNormalizer:
         flat = states.reshape(-1, STATE_DIM).double()
         if flat.shape[0] < 2 or not torch.isfinite(flat).all():
             raise ValueError("fitting needs at least two finite canonical states")
-        mean, std = flat.mean(0), flat.std(0).clamp_min(min_std)
+        return cls.from_stats(flat.mean(0), flat.std(0), flat.shape[0], min_std)
+
+    @classmethod
+    def from_stats(cls, mean, std, num_states: int = 0, min_std: float = MIN_STD) -> SkeletonNormalizer:
+        """From per-coordinate statistics (LeRobot dataset stats of a canonical state feature)."""
+        mean = torch.as_tensor(mean, dtype=torch.float32).reshape(-1).clone()
+        std = torch.as_tensor(std, dtype=torch.float32).reshape(-1).clone()
+        if mean.shape != (STATE_DIM,) or std.shape != (STATE_DIM,):
+            raise ValueError(
+                f"canonical-state statistics must have {STATE_DIM} coordinates, got {tuple(mean.shape)} and {tuple(std.shape)}"
+            )
+        if not (torch.isfinite(mean).all() and torch.isfinite(std).all()):
+            raise ValueError("canonical-state statistics must be finite")
+        std = std.clamp_min(min_std)
         mean[JAW], std[JAW] = 0.0, 1.0
-        return cls(mean.float(), std.float(), int(flat.shape[0]))
+        return cls(mean, std, int(num_states))
+
+    @classmethod
+    def identity(cls) -> SkeletonNormalizer:
+        return cls(torch.zeros(STATE_DIM), torch.ones(STATE_DIM), 0)
 
     def normalize(self, z: torch.Tensor) -> torch.Tensor:
         return (z - self.mean.to(z)) / self.std.to(z)

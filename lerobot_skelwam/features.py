@@ -1,0 +1,22 @@
+"""LeRobot feature keys shared by the policy, the envs, the robots and the dataset converters."""
+
+from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
+
+#: 25-D canonical skeleton state (observation) and future canonical states (action).
+SKELETON_STATE = OBS_STATE
+SKELETON_ACTION = ACTION
+
+#: Canonical views: robot masked out, background filled, skeleton drawn (224x224 RGB).
+CANONICAL_EXTERNAL_VIEW = f"{OBS_IMAGES}.external"
+CANONICAL_WRIST_VIEW = f"{OBS_IMAGES}.wrist"
+#: The same cameras without canonicalisation (the w/o-V ablation reads these).
+NATIVE_EXTERNAL_VIEW = f"{OBS_IMAGES}.native_external"
+NATIVE_WRIST_VIEW = f"{OBS_IMAGES}.native_wrist"
+
+
+def view_keys(skeleton_views: bool, wrist: bool) -> list[str]:
+    """Camera keys a SkelWAM policy reads, external first (the order they are concatenated in)."""
+    external, wrist_key = (
+        (CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW) if skeleton_views else (NATIVE_EXTERNAL_VIEW, NATIVE_WRIST_VIEW)
+    )
+    return [external, wrist_key] if wrist else [external]

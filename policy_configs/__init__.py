@@ -1,0 +1,1 @@
+"""Training configurations for ``lerobot-train --config_path=...`` (shipped in the wheel)."""
