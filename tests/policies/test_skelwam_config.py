@@ -43,6 +43,8 @@ def test_bad_configuration_and_dataset_errors():
         SkelWAMConfig(stage="C")
     with pytest.raises(ValueError, match="25-D canonical"):
         SkelWAMConfig(action_dim=7)
+    with pytest.raises(ValueError, match="use `stage=B`"):
+        SkelWAMConfig(stage="A", freeze_video_expert=True)
     with pytest.raises(ValueError, match="trainable_video_blocks"):
         SkelWAMConfig(trainable_video_blocks=31)
     config = SkelWAMConfig()

@@ -91,6 +91,8 @@ class SkelWAMConfig(FastWAMConfig):
             raise ValueError(
                 f"SkelWAM `frozen_components` must be one of {FROZEN_COMPONENT_SOURCES}, got {self.frozen_components!r}."
             )
+        if self.freeze_video_expert and self.stage == "A":
+            raise ValueError("`freeze_video_expert` contradicts Stage A (which trains video blocks); use `stage=B`.")
         if self.action_dim != STATE_DIM or self.proprio_dim != STATE_DIM:
             raise ValueError(
                 f"SkelWAM acts in the {STATE_DIM}-D canonical skeleton space: action_dim and proprio_dim must be "
