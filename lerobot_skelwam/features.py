@@ -1,10 +1,8 @@
 """LeRobot feature keys shared by the policy, the envs, the robots and the dataset converters."""
 
-from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
+from lerobot.utils.constants import OBS_IMAGES
 
-#: 25-D canonical skeleton state (observation) and future canonical states (action).
-SKELETON_STATE = OBS_STATE
-SKELETON_ACTION = ACTION
+# The 25-D canonical state is LeRobot's `observation.state`; future canonical states are `action`.
 
 #: Canonical views: robot masked out, background filled, skeleton drawn (224x224 RGB).
 CANONICAL_EXTERNAL_VIEW = f"{OBS_IMAGES}.external"
