@@ -15,5 +15,6 @@ gripper:
   type: native
   joints: [left_driver_joint, right_driver_joint]
   stroke: 0.085
+  open_ctrl: lower         # the tendon actuator closes the jaw towards 255
   # The model's link_tcp site (between the finger pads); fingers travel along y.
   tcp: {body: xarm_gripper_base_link, pos: [0, 0, 0.172], quat: [1, 0, 0, 0]}

@@ -72,9 +72,12 @@ class Decoder(abc.ABC):
         """Multi-start decoding of a first state (no previous command): tries ``x_preferred``
         (default home) and ``num_seeds`` random configurations, and returns the reached solution
         nearest ``x_preferred`` (else the one with the smallest TCP error). For resets, not for control."""
+        return self.initialize_target(self.targets.from_state(z), x_preferred, num_seeds, seed)
+
+    def initialize_target(self, target: SkeletonTarget, x_preferred=None, num_seeds: int = 16, seed: int = 0) -> DecodeResult:
+        """``initialize`` for a target already mapped (e.g. ``self.targets.from_pose(...)``)."""
         e = self.embodiment
         x_preferred = e.home if x_preferred is None else e.check_configuration(torch.as_tensor(x_preferred, dtype=torch.float64))
-        target = self.targets.from_state(z)
         starts = torch.cat([x_preferred[None], e.random_configurations(num_seeds, torch.Generator().manual_seed(seed))])
         results = [self.decode_target(target, x0, x_preferred, bound_velocity=False) for x0 in starts]
         reached = [r for r in results if r.reached]

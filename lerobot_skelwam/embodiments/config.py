@@ -36,6 +36,8 @@ class GripperConfig:
     stroke: float | None = None
     joints: tuple[str, ...] = ()
     tcp: BodyPose | None = None
+    # which end of the native gripper actuator's control range opens the jaw ("upper" or "lower")
+    open_ctrl: str = "upper"
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,9 @@ class EmbodimentConfig:
     gripper: GripperConfig
     position_limits: tuple[tuple[float, float], ...] | None = None
     unlimited_joint_range: tuple[float, float] | None = None
+    # simulation-only settings (LIBERO-Cross10): torque_limit (N m, for models without arm
+    # actuators) and mount (pose of the base relative to where LIBERO mounts the Panda)
+    simulation: dict[str, Any] = field(default_factory=dict)
     path: Path | None = field(default=None, compare=False)
 
     @property
@@ -89,8 +94,11 @@ def load_config(path: Path) -> EmbodimentConfig:
         raise EmbodimentConfigError(f"{where}: gripper.type must be 'native' or 'shared'")
     if g["type"] == "native" and not {"joints", "stroke", "tcp"} <= g.keys():
         raise EmbodimentConfigError(f"{where}: a native gripper needs joints, stroke and tcp")
+    if g.get("open_ctrl", "upper") not in ("upper", "lower"):
+        raise EmbodimentConfigError(f"{where}: gripper.open_ctrl must be 'upper' or 'lower'")
     gripper = GripperConfig(
         type=g["type"],
+        open_ctrl=g.get("open_ctrl", "upper"),
         stroke=float(g["stroke"]) if "stroke" in g else None,
         joints=tuple(g.get("joints", ())),
         tcp=_pose(g["tcp"], f"{where}: gripper.tcp") if "tcp" in g else None,
@@ -107,6 +115,7 @@ def load_config(path: Path) -> EmbodimentConfig:
         gripper=gripper,
         position_limits=tuple(tuple(map(float, lim)) for lim in raw["position_limits"]) if "position_limits" in raw else None,
         unlimited_joint_range=tuple(map(float, raw["unlimited_joint_range"])) if "unlimited_joint_range" in raw else None,
+        simulation=dict(raw.get("simulation") or {}),
         path=path,
     )
 

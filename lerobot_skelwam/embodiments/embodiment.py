@@ -172,6 +172,10 @@ class Embodiment(abc.ABC):
         """Arm coordinates (..., dof) -> positions of ``kinematic_joint_names``."""
         return x
 
+    def coordinates_from_kinematic_joints(self, q, x_guess=None) -> torch.Tensor:
+        """Positions of ``kinematic_joint_names`` (e.g. measured in simulation) -> arm coordinates (dof,)."""
+        return self.check_configuration(torch.as_tensor(q, dtype=torch.float64))
+
     @functools.lru_cache(maxsize=4)
     def pk_chain(self, dtype: torch.dtype = torch.float32):
         """pytorch-kinematics chain of the kinematic MJCF (joint order = ``kinematic_joint_names``)."""
@@ -309,6 +313,19 @@ class ContinuumEmbodiment(Embodiment):
 
     def kinematic_joint_positions(self, x: torch.Tensor) -> torch.Tensor:
         return sim_joint_positions(self.geometry, x)
+
+    def coordinates_from_kinematic_joints(self, q, x_guess=None, iterations: int = 8) -> torch.Tensor:
+        """Least-squares PCC coordinates of measured discretised joints (Gauss-Newton from ``x_guess``,
+        default home); exact when the joints lie on the PCC manifold."""
+        q = torch.as_tensor(q, dtype=torch.float64)
+        x = self.home if x_guess is None else torch.as_tensor(x_guess, dtype=torch.float64).clone()
+        for _ in range(iterations):
+            J = torch.func.jacrev(lambda v: sim_joint_positions(self.geometry, v))(x)
+            step = torch.linalg.lstsq(J, (q - sim_joint_positions(self.geometry, x))[:, None]).solution[:, 0]
+            x = x + step
+            if float(step.abs().max()) < 1e-10:
+                break
+        return x
 
     def forward(self, x: torch.Tensor) -> SkeletonPose:
         x = self.check_configuration(x)

@@ -1,0 +1,162 @@
+"""LIBERO-Cross10 reports from per-episode results (paper, Table 2 and Fig. 5).
+
+A results file is JSON lines, one episode each: ``{"method", "robot", "task", "trial", "success"}``
+(``task`` a Cross10 task key such as ``cross_goal_8``). ``build_report`` gives per-target success
+(%), the group means (Industrial / Redundant / Lightweight / Continuum, from the registry), the
+equally weighted mean over targets (the Franka source reported separately), per-suite success
+with 95% Wilson intervals and the target x task matrix; ``write_report`` writes it as JSON,
+Markdown and PNGs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+
+from ..embodiments import SOURCE_EMBODIMENT, load_embodiment, target_embodiment_names
+from .cross10_tasks import SUITE_GROUPS, all_tasks
+
+REPORT_GROUPS = ("industrial", "redundant", "lightweight", "continuum")
+Z_95 = 1.959963984540054
+
+
+def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (fractions in [0, 1]); (0, 1) when n = 0."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def read_results(path: str | Path) -> list[dict]:
+    """Episodes of a results file; the last record of a (method, robot, task, trial) wins."""
+    episodes = {}
+    for number, line in enumerate(Path(path).read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+            key = (record["method"], record["robot"], record["task"], int(record["trial"]))
+            record["success"] = bool(record["success"])
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"{path}:{number}: not a LIBERO-Cross10 episode record ({err}): {line[:120]}") from err
+        episodes[key] = record
+    return list(episodes.values())
+
+
+def _rate(outcomes: list[bool]) -> dict:
+    n, k = len(outcomes), sum(outcomes)
+    low, high = wilson_interval(k, n)
+    return {"episodes": n, "successes": k, "success": 100.0 * k / n if n else None, "wilson95": [100.0 * low, 100.0 * high]}
+
+
+def build_report(episodes: list[dict]) -> dict:
+    """Per method: targets, groups, mean over targets, source, suites, and the target x task matrix."""
+    task_group = {t.key: t.group for t in all_tasks()}
+    by_method: dict[str, list[dict]] = defaultdict(list)
+    for e in episodes:
+        if e["task"] not in task_group:
+            raise ValueError(f"unknown LIBERO-Cross10 task {e['task']!r} in results")
+        by_method[e["method"]].append(e)
+    targets = target_embodiment_names()
+    report = {}
+    for method, eps in sorted(by_method.items()):
+        per_robot = defaultdict(list)
+        per_cell = defaultdict(list)
+        per_suite = defaultdict(list)
+        for e in eps:
+            per_robot[e["robot"]].append(e["success"])
+            per_cell[(e["robot"], e["task"])].append(e["success"])
+            if e["robot"] != SOURCE_EMBODIMENT:
+                per_suite[task_group[e["task"]]].append(e["success"])
+        target_rates = {r: _rate(per_robot[r]) for r in targets if r in per_robot}
+        groups = {}
+        for g in REPORT_GROUPS:
+            members = [target_rates[r]["success"] for r in targets if r in target_rates and load_embodiment(r).group == g]
+            groups[g] = sum(members) / len(members) if members else None
+        means = [v["success"] for v in target_rates.values()]
+        report[method] = {
+            "targets": target_rates,
+            "groups": groups,
+            "mean_over_targets": sum(means) / len(means) if means else None,
+            "pooled_targets": _rate([s for r in targets for s in per_robot.get(r, [])]),
+            "source": _rate(per_robot[SOURCE_EMBODIMENT]) if SOURCE_EMBODIMENT in per_robot else None,
+            "suites": {g: _rate(per_suite[g]) for g in SUITE_GROUPS if g in per_suite},
+            "matrix": {f"{r}|{t}": 100.0 * sum(v) / len(v) for (r, t), v in sorted(per_cell.items())},
+        }
+    return report
+
+
+def _fmt(v) -> str:
+    return "-" if v is None else f"{v:.1f}"
+
+
+def report_markdown(report: dict) -> str:
+    targets = target_embodiment_names()
+    ordered = [r for g in REPORT_GROUPS for r in targets if load_embodiment(r).group == g]
+    head = "| Method | " + " | ".join(load_embodiment(r).display_name for r in ordered) + " | Mean | Franka (source) |"
+    lines = ["## Zero-shot success per target (%)", "", head, "|" + "---|" * (len(ordered) + 3)]
+    for method, m in report.items():
+        cells = [_fmt(m["targets"].get(r, {}).get("success")) for r in ordered]
+        source = m["source"]["success"] if m["source"] else None
+        lines.append(f"| {method} | " + " | ".join(cells) + f" | {_fmt(m['mean_over_targets'])} | {_fmt(source)} |")
+    lines += ["", "## Group means (%)", "", "| Method | " + " | ".join(g.capitalize() for g in REPORT_GROUPS) + " |",
+              "|" + "---|" * (len(REPORT_GROUPS) + 1)]
+    for method, m in report.items():
+        lines.append(f"| {method} | " + " | ".join(_fmt(m["groups"][g]) for g in REPORT_GROUPS) + " |")
+    lines += ["", "## Per suite, pooled over targets (%, 95% Wilson interval)", "", "| Method | Suite | Episodes | Success | 95% CI |", "|---|---|---|---|---|"]
+    for method, m in report.items():
+        for g, s in m["suites"].items():
+            lines.append(f"| {method} | {g} | {s['episodes']} | {_fmt(s['success'])} | {s['wilson95'][0]:.1f}-{s['wilson95'][1]:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(results_path: str | Path, output_dir: str | Path) -> dict:
+    """Write ``report.json``, ``report.md``, ``suites.png`` and ``heatmap_<method>.png`` into ``output_dir``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    report = build_report(read_results(results_path))
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    (out / "report.md").write_text(report_markdown(report))
+    suites = list(SUITE_GROUPS)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    width = 0.8 / max(len(report), 1)
+    for i, (method, m) in enumerate(report.items()):
+        rates = [m["suites"].get(g, {}).get("success") or 0.0 for g in suites]
+        lo = [r - (m["suites"][g]["wilson95"][0] if g in m["suites"] else 0.0) for r, g in zip(rates, suites)]
+        hi = [(m["suites"][g]["wilson95"][1] if g in m["suites"] else 0.0) - r for r, g in zip(rates, suites)]
+        ax.bar(np.arange(len(suites)) + i * width, rates, width, yerr=[lo, hi], capsize=3, label=method)
+    ax.set_xticks(np.arange(len(suites)) + width * (len(report) - 1) / 2, suites)
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 100)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "suites.png", dpi=120)
+    plt.close(fig)
+    robots, tasks = target_embodiment_names(), [t.key for t in all_tasks()]
+    for method, m in report.items():
+        grid = np.full((len(robots), len(tasks)), np.nan)
+        for key, v in m["matrix"].items():
+            r, t = key.split("|")
+            if r in robots:
+                grid[robots.index(r), tasks.index(t)] = v
+        fig, ax = plt.subplots(figsize=(9, 5))
+        im = ax.imshow(grid, vmin=0, vmax=100, cmap="viridis")
+        ax.set_xticks(range(len(tasks)), tasks, rotation=60, ha="right")
+        ax.set_yticks(range(len(robots)), robots)
+        fig.colorbar(im, label="success (%)")
+        ax.set_title(method)
+        fig.tight_layout()
+        fig.savefig(out / f"heatmap_{method}.png", dpi=120)
+        plt.close(fig)
+    return report

@@ -1,0 +1,311 @@
+"""LIBERO-Cross10 as a gymnasium env: one registry embodiment in one LIBERO-Cross10 task.
+
+Frames and units: the world is LIBERO's; the task frame F is axis-aligned at LIBERO's workspace
+offset (the table top, or the floor for libero_object). Metres, radians; 20 Hz control.
+
+Action interfaces (``action_type``):
+- ``native``: arm coordinates (dof: joints, PCC parameters for the continuum arm) then the jaw
+  command (+1 open, -1 closed), clipped to the position and velocity limits;
+- ``skeleton``: one 25-D canonical state per step (task frame), decoded by the embodiment's
+  decoder from the measured configuration; the policy's action queue is the receding horizon
+  (SkelWAM executes 10 of its 32 states) and the observed state follows the feedback rule;
+- ``eef``: LIBERO's 7-D delta-EEF action (world-frame translation x 0.05 m, axis-angle x 0.5 rad,
+  gripper -1 open / +1 close, robosuite's OSC_POSE scaling), realised by the EEF-only decoder.
+Every interface ends in joint targets for robosuite's joint-position controller.
+
+Observations: ``pixels`` (the native agent-view and eye-in-hand images), ``skeleton_state``
+(25-D canonical state; also ``agent_pos``, i.e. ``observation.state``, except for ``eef``),
+``native_state`` (arm coordinates, TCP position and quaternion (w, x, y, z; w >= 0) in F, jaw)
+and, for ``eef``, LIBERO's ``robot_state`` layout with the target's TCP, so that LeRobot's LIBERO
+processor gives LIBERO-trained policies the state they expect.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from .._assets import use_libero_assets
+from ..decoders import DecoderConfig, make_decoder, next_policy_state
+from ..embodiments import SOURCE_EMBODIMENT, ContinuumEmbodiment, load_embodiment
+from ..skeleton.canonical_state import STATE_DIM
+from ..skeleton.task_frame import TaskFrame
+from .cross10_tasks import Cross10Task, init_state_index, task_files
+from .libero_robots import initial_configuration, register_libero_robot
+from .robosuite_models import ROOT_BODY, base_pose_in_world
+
+ACTION_TYPES = ("native", "skeleton", "eef")
+AGENT_VIEW, WRIST_VIEW = "agentview", "robot0_eye_in_hand"
+DEFAULT_CAMERA_MAPPING = {f"{AGENT_VIEW}_image": "native_external", f"{WRIST_VIEW}_image": "native_wrist"}
+JOINT_KP = 300.0  # joint-position controller stiffness (robosuite scales it by the mass matrix)
+_IDENTITY_SCALE = 100.0  # controller input/output range: deltas pass through unscaled
+_PREFIX = "robot0_"
+
+
+def _quat_wxyz(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix, sign fixed by w >= 0."""
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.asarray(R, dtype=np.float64).reshape(9))
+    return -q if q[0] < 0 else q
+
+
+def _axis_angle_matrix(v: np.ndarray) -> np.ndarray:
+    q, R = np.zeros(4), np.zeros(9)
+    angle = float(np.linalg.norm(v))
+    mujoco.mju_axisAngle2Quat(q, v / angle if angle > 1e-12 else np.array([1.0, 0, 0]), angle)
+    mujoco.mju_quat2Mat(R, q)
+    return R.reshape(3, 3)
+
+
+def _osc_pose_scale() -> tuple[float, float]:
+    """robosuite's OSC_POSE output scale: metres and radians per unit of LIBERO's action."""
+    import robosuite
+
+    cfg = robosuite.load_controller_config(default_controller="OSC_POSE")
+    return float(cfg["output_max"][0]), float(cfg["output_max"][3])
+
+
+class LiberoCross10Env(gym.Env):
+    """One embodiment (``robot``, a registry name) in one LIBERO-Cross10 task.
+
+    Args:
+        trial: paired-trial index of the first episode; each reset advances it by ``trial_stride``.
+        observation_height, observation_width: camera image size (pixels); ``cameras=False`` renders none.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        robot: str,
+        task: Cross10Task,
+        action_type: str = "skeleton",
+        trial: int = 0,
+        trial_stride: int = 1,
+        episode_length: int | None = None,
+        observation_height: int = 224,
+        observation_width: int = 224,
+        cameras: bool = True,
+        camera_name_mapping: dict[str, str] | None = None,
+        num_steps_wait: int = 10,
+        control_freq: int = 20,
+        decoder: str = "full",
+    ):
+        super().__init__()
+        if action_type not in ACTION_TYPES:
+            raise ValueError(f"unknown action_type {action_type!r}; choose one of {ACTION_TYPES}")
+        self.embodiment = load_embodiment(robot)
+        self.robot, self.cross10_task, self.action_type = robot, task, action_type
+        self.task = task.key  # LeRobot reads ``task`` and ``task_description`` from every sub-env
+        self.trial, self.trial_stride = trial, trial_stride
+        self.cameras, self.num_steps_wait, self.control_freq = cameras, num_steps_wait, control_freq
+        self.observation_height, self.observation_width = observation_height, observation_width
+        self.camera_name_mapping = camera_name_mapping or DEFAULT_CAMERA_MAPPING
+        self.decoder_kind = decoder
+        self._max_episode_steps = episode_length or task.episode_length
+        files = task_files(task)
+        self.task_description, self._bddl, self._init_states = files.language, files.bddl_file, files.init_states
+        self._env = None
+        dof = self.embodiment.dof
+        image = spaces.Box(0, 255, (observation_height, observation_width, 3), np.uint8)
+        vector = lambda n: spaces.Box(-np.inf, np.inf, (n,), np.float64)  # noqa: E731
+        obs = {"skeleton_state": vector(STATE_DIM), "native_state": vector(dof + 8)}
+        if cameras:
+            obs["pixels"] = spaces.Dict({name: image for name in self.camera_name_mapping.values()})
+        if action_type == "eef":
+            obs["robot_state"] = spaces.Dict({
+                "eef": spaces.Dict({"pos": vector(3), "quat": vector(4), "mat": spaces.Box(-np.inf, np.inf, (3, 3), np.float64)}),
+                "gripper": spaces.Dict({"qpos": vector(2), "qvel": vector(2)}),
+                "joints": spaces.Dict({"pos": vector(dof), "vel": vector(dof)}),
+            })
+        else:
+            obs["agent_pos"] = vector(STATE_DIM)
+        self.observation_space = spaces.Dict(obs)
+        n_action = {"native": dof + 1, "skeleton": STATE_DIM, "eef": 7}[action_type]
+        bound = 1.0 if action_type == "eef" else np.inf
+        self.action_space = spaces.Box(-bound, bound, (n_action,), np.float32)
+
+    # ---- simulation ------------------------------------------------------------------------
+    def _ensure_env(self) -> None:
+        if self._env is not None:
+            return
+        from libero.libero.envs import OffScreenRenderEnv
+
+        use_libero_assets()
+        key = "Panda" if self.robot == SOURCE_EMBODIMENT else register_libero_robot(self.robot)
+        env = OffScreenRenderEnv(
+            bddl_file_name=self._bddl,
+            robots=[key],
+            controller="JOINT_POSITION",
+            camera_heights=self.observation_height,
+            camera_widths=self.observation_width,
+            use_camera_obs=self.cameras,
+            control_freq=self.control_freq,
+            hard_reset=True,
+        )
+        robot_config = env.env.robot_configs[0]
+        n = len(self.embodiment.kinematic_joint_names)
+        robot_config["controller_config"].update(
+            input_max=_IDENTITY_SCALE, input_min=-_IDENTITY_SCALE, output_max=_IDENTITY_SCALE, output_min=-_IDENTITY_SCALE, kp=JOINT_KP
+        )
+        x0 = initial_configuration(self.robot) if self.robot != SOURCE_EMBODIMENT else None
+        if x0 is not None:
+            robot_config["initial_qpos"] = self.embodiment.kinematic_joint_positions(x0).numpy()
+        if n != len(env.env.robots[0].robot_joints):
+            raise RuntimeError(f"{self.robot}: robosuite arm has {len(env.env.robots[0].robot_joints)} joints, the embodiment {n}")
+        self._env = env
+
+    @property
+    def sim(self):
+        return self._env.env.sim
+
+    def _qpos_addresses(self, names) -> np.ndarray:
+        model = self.sim.model._model
+        return np.array([model.jnt_qposadr[model.joint(f"{_PREFIX}{n}").id] for n in names])
+
+    def measured_configuration(self) -> torch.Tensor:
+        """Arm coordinates (dof,) of the simulated robot."""
+        q = self.sim.data.qpos[self._sim_qpos]
+        return self.embodiment.coordinates_from_kinematic_joints(q, self._x_command)
+
+    def _transfer_objects(self, init_state: np.ndarray) -> np.ndarray:
+        """A full sim state: the robot as it is, every other joint from a Panda-recorded LIBERO
+        state. The Panda scene's qpos/qvel equal this scene's with the robot block (arm and
+        gripper joints, contiguous) replaced by the Panda's 9 coordinates."""
+        model = self.sim.model._model
+        robot_robot = self._env.env.robots[0]
+        joints = [model.joint(j).id for j in [*robot_robot.robot_joints, *robot_robot.gripper_joints]]
+        qadr = sorted(int(model.jnt_qposadr[j]) for j in joints)
+        vadr = sorted(int(model.jnt_dofadr[j]) for j in joints)
+        if qadr != list(range(qadr[0], qadr[0] + len(qadr))) or vadr != list(range(vadr[0], vadr[0] + len(vadr))):
+            raise RuntimeError("the robot's joints are not one contiguous block of the scene's state")
+        state = self.sim.get_state().flatten()
+        nq, nv = model.nq, model.nv
+        panda_nq, panda_nv = nq - len(qadr) + 9, nv - len(vadr) + 9
+        if init_state.shape[0] != 1 + panda_nq + panda_nv:
+            raise RuntimeError(f"init state has {init_state.shape[0]} values, expected {1 + panda_nq + panda_nv} for this scene")
+        p_qpos, p_qvel = init_state[1 : 1 + panda_nq], init_state[1 + panda_nq :]
+        q0, v0 = qadr[0], vadr[0]
+        qpos, qvel = state[1 : 1 + nq].copy(), state[1 + nq : 1 + nq + nv].copy()
+        qpos[:q0], qpos[q0 + len(qadr) :] = p_qpos[:q0], p_qpos[q0 + 9 :]
+        qvel[:v0], qvel[v0 + len(vadr) :] = p_qvel[:v0], p_qvel[v0 + 9 :]
+        return np.concatenate([[init_state[0]], qpos, qvel])
+
+    # ---- gym API ---------------------------------------------------------------------------
+    def reset(self, seed=None, **kwargs):
+        self._ensure_env()
+        super().reset(seed=seed)
+        self._env.seed(seed)
+        self._env.reset()
+        self._sim_qpos = self._qpos_addresses(self.embodiment.kinematic_joint_names)
+        self._x_command = None
+        index = init_state_index(self.trial)
+        self.current_trial = self.trial
+        self.trial += self.trial_stride
+        self._env.set_init_state(self._transfer_objects(np.asarray(self._init_states[index])))
+        workspace = np.asarray(self._env.env.workspace_offset, dtype=np.float64)
+        self.task_frame = TaskFrame.from_position(workspace)
+        # LIBERO's own Panda: its root body ``base`` coincides with link0, the registry's base frame
+        root = f"{_PREFIX}base" if self.robot == SOURCE_EMBODIMENT else f"{_PREFIX}{ROOT_BODY}"
+        self.T_world_base = torch.from_numpy(base_pose_in_world(self.sim.data._data, root))
+        x = self.measured_configuration()
+        self._x_command, self._jaw, self._intent = x, 1.0, None
+        config = DecoderConfig(control_dt=1.0 / self.control_freq)
+        kind = "eef" if self.action_type == "eef" else self.decoder_kind
+        self.decoder = make_decoder(self.embodiment, kind, task_frame=self.task_frame, T_world_base=self.T_world_base, config=config, x_init=x)
+        raw = None
+        for _ in range(self.num_steps_wait):
+            raw = self._apply(self._x_command, self._jaw)
+        self._steps = 0
+        return self._observation(raw), {"is_success": False, "trial": self.current_trial}
+
+    def _apply(self, x_target: torch.Tensor, jaw: float):
+        """One control step towards arm coordinates ``x_target`` with jaw command ``jaw`` (+1 open)."""
+        q_target = self.embodiment.kinematic_joint_positions(torch.as_tensor(x_target, dtype=torch.float64)).numpy()
+        delta = q_target - self.sim.data.qpos[self._sim_qpos]
+        raw, _, _, _ = self._env.step(np.concatenate([delta, [-float(np.sign(jaw) or 1.0)]]))
+        return raw
+
+    def _target_from_action(self, action: np.ndarray) -> tuple[torch.Tensor, float, Any]:
+        x_now = self.measured_configuration()
+        e = self.embodiment
+        if self.action_type == "native":
+            x = e.clip_step(torch.as_tensor(action[: e.dof], dtype=torch.float64), self._x_command, 1.0 / self.control_freq)
+            return x, float(action[e.dof]), None
+        if self.action_type == "skeleton":
+            result = self.decoder.decode_state(action, x_now, self._x_command)
+            self._intent = torch.as_tensor(action, dtype=torch.float64)
+            return result.x, float(action[STATE_DIM - 1]), result
+        dpos, drot = _osc_pose_scale()
+        p, R = self.tcp_pose_world()
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        p_goal = p + dpos * a[:3]
+        R_goal = _axis_angle_matrix(drot * a[3:6]) @ R
+        result = self.decoder.decode_pose(torch.from_numpy(p_goal), torch.from_numpy(R_goal), x_now, self._x_command)
+        return result.x, -float(a[6]), result
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"{self.action_type} action for {self.robot} has shape {self.action_space.shape}, got {action.shape}")
+        x, jaw, result = self._target_from_action(action)
+        self._x_command, self._jaw = x, 1.0 if jaw >= 0 else -1.0
+        raw = self._apply(x, self._jaw)
+        self._steps += 1
+        success = bool(self._env.check_success())
+        truncated = self._steps >= self._max_episode_steps
+        info = {"is_success": success, "task": self.task, "trial": self.current_trial}
+        if result is not None:
+            info["decode_status"] = result.status.value
+        return self._observation(raw), 0.0 if not success else 1.0, success, truncated, info
+
+    # ---- observations ------------------------------------------------------------------------
+    def tcp_pose_world(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured TCP position (3,) and rotation (3, 3) in the world."""
+        p, R = self.embodiment.tcp_pose(self.measured_configuration())
+        T = self.T_world_base.numpy()
+        return T[:3, :3] @ p.numpy() + T[:3, 3], T[:3, :3] @ R.numpy()
+
+    def _observation(self, raw) -> dict:
+        x = self.measured_configuration()
+        measured = self.embodiment.canonical_state(x, self._jaw, self.task_frame, self.T_world_base)
+        policy_state = next_policy_state(measured, self._intent, isinstance(self.embodiment, ContinuumEmbodiment))
+        p, R = self.tcp_pose_world()
+        p_task = self.task_frame.vectors_to_task(torch.from_numpy(p) - self.task_frame.T_world_task[:3, 3]).numpy()
+        R_task = self.task_frame.rotation_to_task(torch.from_numpy(R)).numpy()
+        obs = {
+            "skeleton_state": policy_state.numpy(),
+            "native_state": np.concatenate([x.numpy(), p_task, _quat_wxyz(R_task), [self._jaw]]),
+        }
+        if self.cameras and raw is not None:
+            obs["pixels"] = {name: raw[camera] for camera, name in self.camera_name_mapping.items()}
+        if self.action_type == "eef":
+            gripper = self._env.env.robots[0]
+            g_q = self.sim.data.qpos[gripper._ref_gripper_joint_pos_indexes][:2]
+            g_v = self.sim.data.qvel[gripper._ref_gripper_joint_vel_indexes][:2]
+            q = _quat_wxyz(R)
+            obs["robot_state"] = {
+                "eef": {"pos": p, "quat": np.array([q[1], q[2], q[3], q[0]]), "mat": R},  # LIBERO: (x, y, z, w)
+                "gripper": {"qpos": np.pad(g_q, (0, 2 - len(g_q))), "qvel": np.pad(g_v, (0, 2 - len(g_v)))},
+                "joints": {"pos": x.numpy(), "vel": np.zeros(self.embodiment.dof)},
+            }
+        else:
+            obs["agent_pos"] = policy_state.numpy()
+        return obs
+
+    def render(self):
+        self._ensure_env()
+        image = self._env.env.sim.render(camera_name=AGENT_VIEW, height=self.observation_height, width=self.observation_width)
+        return image[::-1, ::-1]
+
+    def close(self):
+        if self._env is not None:
+            try:
+                self._env.close()
+            finally:
+                self._env = None

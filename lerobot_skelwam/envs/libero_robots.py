@@ -1,0 +1,157 @@
+"""Register registry embodiments as robosuite robots that LIBERO's scenes accept.
+
+LIBERO's problem classes rewrite ``robots=["X"]`` to ``MountedX`` (table, kitchen and study
+scenes) or ``OnTheGroundX`` (floor and living-room scenes). ``register_libero_robot(name)``
+creates both robot classes (placed like LIBERO's Panda: same arena offsets and mount, then the
+embodiment's ``simulation.mount`` transform), their gripper class, and the initial arm
+configuration: IK to the Panda's initial TCP pose, the solution nearest the embodiment's home.
+"""
+
+from __future__ import annotations
+
+import atexit
+import functools
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..decoders import make_decoder
+from ..embodiments import SOURCE_EMBODIMENT, Embodiment, load_embodiment
+from .robosuite_models import Pose, RobosuiteParts, mount_transform, robosuite_parts
+
+ROBOT_PREFIX = "Skelwam"
+
+
+def robot_key(name: str) -> str:
+    """robosuite/LIBERO robot name of an embodiment (``ur5e`` -> ``SkelwamUr5e``)."""
+    return ROBOT_PREFIX + "".join(part.capitalize() for part in name.split("_"))
+
+
+@functools.cache
+def _model_dir() -> Path:
+    folder = Path(tempfile.mkdtemp(prefix="skelwam_robosuite_"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return folder
+
+
+def panda_initial_tcp() -> Pose:
+    """TCP pose of LIBERO's Panda at its initial joints, in the Panda's base frame."""
+    from libero.libero.envs.robots import MountedPanda
+
+    panda = load_embodiment(SOURCE_EMBODIMENT)
+    p, R = panda.tcp_pose(torch.as_tensor(MountedPanda.init_qpos.fget(None), dtype=torch.float64))
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R.numpy(), p.numpy()
+    return Pose.of(T[:3, 3], T[:3, :3])
+
+
+@functools.cache
+def initial_configuration(name: str) -> torch.Tensor:
+    """Arm coordinates (dof,) whose TCP is at the Panda's initial TCP pose (as far as reachable),
+    nearest the embodiment's home; base frame of the embodiment as mounted in LIBERO."""
+    embodiment = load_embodiment(name)
+    T_base_tcp = mount_transform(embodiment).inverse() * panda_initial_tcp()
+    decoder = make_decoder(embodiment, "eef")
+    R = T_base_tcp.matrix()[:3, :3]
+    target = decoder.targets.from_pose(torch.from_numpy(T_base_tcp.pos), torch.from_numpy(R))
+    return decoder.initialize_target(target).x
+
+
+def _panda_offsets() -> dict:
+    from libero.libero.envs.robots import MountedPanda, OnTheGroundPanda
+
+    return {**MountedPanda.base_xpos_offset.fget(None), **OnTheGroundPanda.base_xpos_offset.fget(None)}
+
+
+def _shifted(offsets: dict, shift: np.ndarray) -> dict:
+    out = {}
+    for arena, value in offsets.items():
+        if callable(value):
+            out[arena] = lambda length, f=value: tuple(np.asarray(f(length)) + shift)
+        else:
+            out[arena] = tuple(np.asarray(value) + shift)
+    return out
+
+
+def _gripper_class(key: str, parts: RobosuiteParts, xml: Path):
+    from robosuite.models.grippers import GRIPPER_MAPPING, GripperModel
+
+    sign = -1.0 if parts.open_ctrl == "upper" else 1.0  # LIBERO: -1 opens, +1 closes
+
+    class SkelwamGripper(GripperModel):
+        """Parallel jaw of a registry embodiment; one action in [-1, 1] (-1 open, +1 closed)."""
+
+        def __init__(self, idn=0):
+            super().__init__(str(xml), idn=idn)
+
+        def format_action(self, action):
+            self.current_action = np.clip(sign * np.asarray(action, dtype=float), -1.0, 1.0).repeat(len(self._actuators))
+            return self.current_action
+
+        @property
+        def init_qpos(self):
+            return parts.gripper_init_qpos.copy()
+
+        @property
+        def speed(self):
+            return 1.0
+
+        @property
+        def dof(self):
+            return 1
+
+    SkelwamGripper.__name__ = SkelwamGripper.__qualname__ = f"{key}Gripper"
+    GRIPPER_MAPPING[SkelwamGripper.__name__] = SkelwamGripper
+    return SkelwamGripper
+
+
+def _robot_class(key: str, placement: str, embodiment: Embodiment, parts: RobosuiteParts, xml: Path, gripper: str):
+    from robosuite.models.robots.manipulators.manipulator_model import ManipulatorModel
+
+    mount = mount_transform(embodiment)
+    init_qpos = embodiment.kinematic_joint_positions(initial_configuration(embodiment.name)).numpy()
+    offsets = _shifted(_panda_offsets(), mount.pos)
+    rotated = np.abs(mount.quat - [1, 0, 0, 0]).max() > 1e-9
+
+    def __init__(self, idn=0):
+        ManipulatorModel.__init__(self, str(xml), idn=idn)
+        if rotated:  # what robosuite's set_base_ori writes (its euler helpers fail under NumPy 2)
+            self._elements["root_body"].set("quat", " ".join(map(str, mount.quat)))
+
+    attrs = {
+        "__init__": __init__,
+        "__doc__": f"{embodiment.display_name} for LIBERO scenes ({placement}), generated from the embodiment registry.",
+        "default_mount": property(lambda self: "RethinkMount" if placement == "Mounted" else None),
+        "default_gripper": property(lambda self: gripper),
+        "default_controller_config": property(lambda self: "default_panda"),
+        "init_qpos": property(lambda self: init_qpos.copy()),
+        "base_xpos_offset": property(lambda self: offsets),
+        "top_offset": property(lambda self: np.array((0, 0, 1.0))),
+        "_horizontal_radius": property(lambda self: 0.5),
+        "arm_type": property(lambda self: "single"),
+    }
+    return type(f"{placement}{key}", (ManipulatorModel,), attrs)  # robosuite's metaclass registers it
+
+
+@functools.cache
+def register_libero_robot(name: str) -> str:
+    """Make embodiment ``name`` available to LIBERO as ``robots=[register_libero_robot(name)]``."""
+    import libero.libero.envs.robots  # noqa: F401  (LIBERO's own robot classes first)
+    from robosuite.robots import ROBOT_CLASS_MAPPING
+    from robosuite.robots.single_arm import SingleArm
+
+    embodiment = load_embodiment(name)
+    key = robot_key(name)
+    parts = robosuite_parts(embodiment)
+    folder = _model_dir() / name
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "robot.xml").write_text(parts.robot_xml)
+    (folder / "gripper.xml").write_text(parts.gripper_xml)
+    gripper = _gripper_class(key, parts, folder / "gripper.xml")
+    for placement in ("Mounted", "OnTheGround"):
+        cls = _robot_class(key, placement, embodiment, parts, folder / "robot.xml", gripper.__name__)
+        ROBOT_CLASS_MAPPING[cls.__name__] = SingleArm
+    return key

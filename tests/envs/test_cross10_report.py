@@ -1,0 +1,58 @@
+"""Report counts, means and Wilson intervals against hand-computed values."""
+
+import json
+
+import pytest
+
+from lerobot_skelwam.envs.cross10_report import build_report, read_results, wilson_interval, write_report
+
+
+def test_wilson_interval_matches_hand_computation():
+    # 7 of 10, z = 1.96: centre (0.7 + 0.19208) / 1.38415 = 0.64450, half 1.96 * 0.17493 / 1.38415 = 0.24771
+    low, high = wilson_interval(7, 10)
+    assert low == pytest.approx(0.39679, abs=2e-4) and high == pytest.approx(0.89221, abs=2e-4)
+    low, high = wilson_interval(0, 10)  # 0 of 10: upper bound z^2 / (n + z^2) = 3.8415 / 13.8415
+    assert low == 0.0 and high == pytest.approx(0.27753, abs=2e-4)
+
+
+def _write(tmp_path, records):
+    path = tmp_path / "results.jsonl"
+    path.write_text("\n".join(json.dumps(r) for r in records) + "\n")
+    return path
+
+
+def test_report_counts_means_groups_and_suites(tmp_path):
+    records = []
+    # ur5e: cross_spatial_0 trials 0..9, 7 successes; jaka_mini2: 3 of 10 on cross_goal_8; panda source 10/10
+    records += [{"method": "m", "robot": "ur5e", "task": "cross_spatial_0", "trial": j, "success": j < 7} for j in range(10)]
+    records += [{"method": "m", "robot": "jaka_mini2", "task": "cross_goal_8", "trial": j, "success": j < 3} for j in range(10)]
+    records += [{"method": "m", "robot": "panda", "task": "cross_goal_8", "trial": j, "success": True} for j in range(10)]
+    records.append({"method": "m", "robot": "ur5e", "task": "cross_spatial_0", "trial": 9, "success": True})  # rerun wins
+    report = build_report(read_results(_write(tmp_path, records)))["m"]
+    assert report["targets"]["ur5e"]["successes"] == 8 and report["targets"]["ur5e"]["episodes"] == 10
+    assert report["targets"]["jaka_mini2"]["success"] == pytest.approx(30.0)
+    assert report["mean_over_targets"] == pytest.approx(55.0)  # (80 + 30) / 2, the source excluded
+    assert report["groups"]["industrial"] == pytest.approx(55.0) and report["groups"]["redundant"] is None
+    assert report["source"]["success"] == pytest.approx(100.0)
+    spatial = report["suites"]["cross_spatial"]
+    assert (spatial["successes"], spatial["episodes"]) == (8, 10)
+    low, high = wilson_interval(8, 10)
+    assert spatial["wilson95"] == pytest.approx([100 * low, 100 * high])
+    assert report["suites"]["cross_goal"]["episodes"] == 10  # the Panda's episodes are not pooled with targets
+    assert report["matrix"]["jaka_mini2|cross_goal_8"] == pytest.approx(30.0)
+
+
+def test_write_report_produces_json_markdown_and_pictures(tmp_path):
+    records = [{"method": "skelwam", "robot": "ur5e", "task": "cross_object_2", "trial": j, "success": j % 2 == 0} for j in range(4)]
+    out = tmp_path / "report"
+    write_report(_write(tmp_path, records), out)
+    assert json.loads((out / "report.json").read_text())["skelwam"]["targets"]["ur5e"]["success"] == 50.0
+    assert "Universal Robots UR5e" in (out / "report.md").read_text()
+    assert (out / "suites.png").stat().st_size > 0 and (out / "heatmap_skelwam.png").stat().st_size > 0
+
+
+def test_malformed_results_name_the_line(tmp_path):
+    path = tmp_path / "bad.jsonl"
+    path.write_text('{"method": "m", "robot": "ur5e"}\n')
+    with pytest.raises(ValueError, match="bad.jsonl:1"):
+        read_results(path)

@@ -1,0 +1,56 @@
+"""The robosuite models of LIBERO-Cross10 are cut from the registry model: same kinematics, one motor per joint."""
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from lerobot_skelwam.embodiments import load_embodiment, target_embodiment_names
+from lerobot_skelwam.envs.libero_robots import initial_configuration, panda_initial_tcp, register_libero_robot
+from lerobot_skelwam.envs.robosuite_models import mount_transform, robosuite_parts
+
+
+def _robosuite_model(name: str):
+    from robosuite.models.grippers import GRIPPER_MAPPING
+    from robosuite.models.robots.robot_model import REGISTERED_ROBOTS
+
+    key = register_libero_robot(name)
+    robot = REGISTERED_ROBOTS[f"Mounted{key}"]()
+    gripper = GRIPPER_MAPPING[robot.default_gripper]()
+    robot.add_gripper(gripper)
+    return robot, gripper, robot.get_model(mode="mujoco")
+
+
+@pytest.mark.parametrize("name", target_embodiment_names())
+def test_grip_site_is_the_registry_tcp(name):
+    e = load_embodiment(name)
+    robot, gripper, model = _robosuite_model(name)
+    data = mujoco.MjData(model)
+    parts = robosuite_parts(e)
+    assert model.nu == len(parts.sim_joints) + len(gripper.actuators)
+    assert [model.actuator(f"robot0_torq_{j}").trnid[0] for j in parts.sim_joints] == [model.joint(f"robot0_{j}").id for j in parts.sim_joints]
+    for x in e.random_configurations(5, torch.Generator().manual_seed(1)):
+        for j, v in zip(e.kinematic_joint_names, e.kinematic_joint_positions(x).numpy()):
+            data.qpos[model.jnt_qposadr[model.joint(f"robot0_{j}").id]] = v
+        mujoco.mj_kinematics(model, data)
+        p, R = e.tcp_pose(x)
+        base = data.body("robot0_skelwam_base")
+        R_wb = base.xmat.reshape(3, 3)
+        p_sim = R_wb.T @ (data.site(gripper.important_sites["grip_site"]).xpos - base.xpos)
+        R_sim = R_wb.T @ data.site(gripper.important_sites["grip_site"]).xmat.reshape(3, 3)
+        assert np.abs(p_sim - p.numpy()).max() < 1e-6
+        assert np.abs(R_sim - R.numpy()).max() < 1e-6
+
+
+@pytest.mark.parametrize("name", target_embodiment_names())
+def test_initial_configuration_reaches_the_panda_start(name):
+    e = load_embodiment(name)
+    x = initial_configuration(name)
+    assert bool(e.within_limits(x))
+    goal = mount_transform(e).inverse() * panda_initial_tcp()
+    p, _ = e.tcp_pose(x)
+    err = float((p - torch.from_numpy(goal.pos)).norm())
+    if name == "feagine_a03":  # hung so it can reach the table; the Panda's start is out of its reach
+        assert err < 0.2
+    else:
+        assert err < 1e-3
