@@ -8,7 +8,7 @@ from lerobot_skelwam.envs.cross10_tasks import all_tasks, select_tasks
 from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
 
 HOLD_STEPS = 20  # 1 s at 20 Hz
-CONTINUUM_DRIFT = pytest.mark.xfail(strict=True, reason="known: the hanging continuum arm drifts ~14 mm in its first second (see the issue-5 note)")
+CONTINUUM_DRIFT = pytest.mark.xfail(strict=False, reason="known: the hanging continuum arm drifts up to ~14 mm in its first second in some scenes (issue-5 note)")
 
 
 def _env(robot, task_key, action_type="native", **kw):
