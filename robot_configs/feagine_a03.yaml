@@ -19,9 +19,10 @@ home: [0.6, 0.0, 0.7, 0.0, 0.7, 0.0, 0.0]
 flange: {body: tool, pos: [0, 0, 0], quat: [1, 0, 0, 0]}
 gripper: {type: shared}
 # LIBERO-Cross10 installation. ASSUMPTION: pointing up from the Panda's mount the arm cannot point
-# its TCP down at the table (bends are limited to +-0.8 rad per section), so it hangs from a
-# gantry above the workspace, base z down, 0.66 m above and 0.45 m in front of the Panda's base:
-# straight, its TCP reaches 0.07 m above the base plane (the table top). The Panda's initial TCP
-# (0.26 m above the base) is then out of reach; the initial configuration is the nearest IK solution.
+# its TCP down at the table (bends are limited to +-0.8 rad per section), and hanging base-down it
+# cannot reach both the Panda's initial TCP (0.26 m above the base) and the table top. On the
+# Panda's mount, 0.25 m up and tilted 2.0 rad forward-down (about y), it reaches the table and
+# comes within 2.2 mm of the Panda's start (0.15 m up reaches it exactly but rests on the study
+# scene's desk caddy).
 simulation:
-  mount: {pos: [0.45, 0.0, 0.66], rpy: [3.1415927, 0.0, 0.0]}
+  mount: {pos: [0.0, 0.0, 0.25], rpy: [0.0, 2.0, 0.0]}

@@ -25,6 +25,9 @@ from ..skeleton.pcc import arc_shape_functions, bend_angle, pcc_arc_transform
 BACKBONE_RGBA = (0.9, 0.55, 0.2, 1.0)
 _HINGE_AXES = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
 _TINY_MASS, _TINY_INERTIA = 1e-3, 1e-7
+# The sub-arc capsules overlap their neighbours by construction: they collide with the world
+# (contype 1 objects) but not with each other (contype 2 & conaffinity 1 = 0).
+_BACKBONE_CONTACT = dict(contype=2, conaffinity=1)
 
 
 @dataclass(frozen=True)
@@ -156,7 +159,7 @@ def build_pcc_spec(
     base = spec.worldbody.add_body(name="pcc_base")
     base.add_geom(
         type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, geometry.base_length], size=[radius * 1.3, 0, 0],
-        rgba=[0.3, 0.3, 0.32, 1],
+        rgba=[0.3, 0.3, 0.32, 1], **_BACKBONE_CONTACT,
     )
     plan = geometry.plan
     n_arc = geometry.num_sections
@@ -186,6 +189,7 @@ def build_pcc_spec(
             sub_length = geometry.section_lengths[s] * (bp[j + 1] - bp[j])
             parent.add_geom(
                 type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, sub_length], size=[radius, 0, 0], rgba=list(BACKBONE_RGBA),
+                **_BACKBONE_CONTACT,
             )
             parent = _moving_body(parent, f"s{s + 1}_n{j + 1}", pos=(0, 0, sub_length))
             parent.add_joint(
@@ -201,7 +205,7 @@ def build_pcc_spec(
     )
     roll.add_geom(
         type=mujoco.mjtGeom.mjGEOM_CYLINDER, fromto=[0, 0, 0, 0, 0, geometry.tool_length], size=[radius * 1.1, 0, 0],
-        rgba=[0.3, 0.3, 0.32, 1],
+        rgba=[0.3, 0.3, 0.32, 1], **_BACKBONE_CONTACT,
     )
     roll.add_body(name="tool", pos=[0, 0, geometry.tool_length])
     return spec, "pcc_base", sample_sites

@@ -110,7 +110,7 @@ class LiberoCross10Env(gym.Env):
         self._max_episode_steps = episode_length or task.episode_length
         files = task_files(task)
         self.task_description, self._bddl, self._init_states = files.language, files.bddl_file, files.init_states
-        self._env = None
+        self._env = self.decoder = None
         dof = self.embodiment.dof
         image = spaces.Box(0, 255, (observation_height, observation_width, 3), np.uint8)
         vector = lambda n: spaces.Box(-np.inf, np.inf, (n,), np.float64)  # noqa: E731
@@ -169,9 +169,12 @@ class LiberoCross10Env(gym.Env):
         return np.array([model.jnt_qposadr[model.joint(f"{_PREFIX}{n}").id] for n in names])
 
     def measured_configuration(self) -> torch.Tensor:
-        """Arm coordinates (dof,) of the simulated robot."""
+        """Arm coordinates (dof,) of the simulated robot (measured once per control step)."""
+        return self._x_measured.clone()
+
+    def _measure(self) -> None:
         q = self.sim.data.qpos[self._sim_qpos]
-        return self.embodiment.coordinates_from_kinematic_joints(q, self._x_command)
+        self._x_measured = self.embodiment.coordinates_from_kinematic_joints(q, self._x_measured)
 
     def _transfer_objects(self, init_state: np.ndarray) -> np.ndarray:
         """A full sim state: the robot as it is, every other joint from a Panda-recorded LIBERO
@@ -203,11 +206,12 @@ class LiberoCross10Env(gym.Env):
         self._env.seed(seed)
         self._env.reset()
         self._sim_qpos = self._qpos_addresses(self.embodiment.kinematic_joint_names)
-        self._x_command = None
+        self._x_measured = None
         index = init_state_index(self.trial)
         self.current_trial = self.trial
         self.trial += self.trial_stride
-        self._env.set_init_state(self._transfer_objects(np.asarray(self._init_states[index])))
+        raw = self._env.set_init_state(self._transfer_objects(np.asarray(self._init_states[index])))
+        self._measure()
         workspace = np.asarray(self._env.env.workspace_offset, dtype=np.float64)
         self.task_frame = TaskFrame.from_position(workspace)
         # LIBERO's own Panda: its root body ``base`` coincides with link0, the registry's base frame
@@ -215,10 +219,10 @@ class LiberoCross10Env(gym.Env):
         self.T_world_base = torch.from_numpy(base_pose_in_world(self.sim.data._data, root))
         x = self.measured_configuration()
         self._x_command, self._jaw, self._intent = x, 1.0, None
-        config = DecoderConfig(control_dt=1.0 / self.control_freq)
-        kind = "eef" if self.action_type == "eef" else self.decoder_kind
-        self.decoder = make_decoder(self.embodiment, kind, task_frame=self.task_frame, T_world_base=self.T_world_base, config=config, x_init=x)
-        raw = None
+        if self.decoder is None:  # the scene, and so the base pose and task frame, stay fixed across resets
+            config = DecoderConfig(control_dt=1.0 / self.control_freq)
+            kind = "eef" if self.action_type == "eef" else self.decoder_kind
+            self.decoder = make_decoder(self.embodiment, kind, task_frame=self.task_frame, T_world_base=self.T_world_base, config=config, x_init=x)
         for _ in range(self.num_steps_wait):
             raw = self._apply(self._x_command, self._jaw)
         self._steps = 0
@@ -229,6 +233,7 @@ class LiberoCross10Env(gym.Env):
         q_target = self.embodiment.kinematic_joint_positions(torch.as_tensor(x_target, dtype=torch.float64)).numpy()
         delta = q_target - self.sim.data.qpos[self._sim_qpos]
         raw, _, _, _ = self._env.step(np.concatenate([delta, [-float(np.sign(jaw) or 1.0)]]))
+        self._measure()
         return raw
 
     def _target_from_action(self, action: np.ndarray) -> tuple[torch.Tensor, float, Any]:

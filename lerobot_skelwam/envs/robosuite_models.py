@@ -283,6 +283,9 @@ def _flat_xml(spec: mujoco.MjSpec) -> str:
     root = ElementTree.fromstring(spec.to_xml())
     for default in root.findall("default"):
         root.remove(default)
+    for joint in root.iter("joint"):  # robosuite adds frictionloss 0.1 where the attribute is missing
+        if joint.get("name") and joint.get("frictionloss") is None:
+            joint.set("frictionloss", repr(float(model.joint(joint.get("name")).frictionloss[0])))
     return ElementTree.tostring(root, encoding="unicode")
 
 

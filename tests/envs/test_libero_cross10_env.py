@@ -8,7 +8,6 @@ from lerobot_skelwam.envs.cross10_tasks import all_tasks, select_tasks
 from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
 
 HOLD_STEPS = 20  # 1 s at 20 Hz
-CONTINUUM_DRIFT = pytest.mark.xfail(strict=False, reason="known: the hanging continuum arm drifts up to ~14 mm in its first second in some scenes (issue-5 note)")
 
 
 def _env(robot, task_key, action_type="native", **kw):
@@ -27,7 +26,7 @@ def _hold_drift(env, action_type):
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "robot,task",
-    [pytest.param(r, t.key, marks=[CONTINUUM_DRIFT] if r == "feagine_a03" else []) for r in target_embodiment_names() for t in all_tasks()],
+    [(r, t.key) for r in target_embodiment_names() for t in all_tasks()],
 )
 def test_every_target_builds_resets_and_holds_in_every_task(robot, task):
     env = _env(robot, task)

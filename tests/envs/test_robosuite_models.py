@@ -49,8 +49,6 @@ def test_initial_configuration_reaches_the_panda_start(name):
     assert bool(e.within_limits(x))
     goal = mount_transform(e).inverse() * panda_initial_tcp()
     p, _ = e.tcp_pose(x)
-    err = float((p - torch.from_numpy(goal.pos)).norm())
-    if name == "feagine_a03":  # hung so it can reach the table; the Panda's start is out of its reach
-        assert err < 0.2
-    else:
-        assert err < 1e-3
+    # the continuum arm's installation trades 2.2 mm at the start for reaching the table (feagine_a03.yaml)
+    tolerance = 5e-3 if name == "feagine_a03" else 1e-3
+    assert float((p - torch.from_numpy(goal.pos)).norm()) < tolerance
