@@ -4,7 +4,7 @@
         --env.action_type=eef --eval.n_episodes=10 --eval.batch_size=1
 
 ``robot`` and ``task`` take comma-separated lists (``task`` also ``all`` or task keys such as
-``cross_goal_8``). ``create_envs`` returns ``{"<robot>:<group>": {task_id: VectorEnv}}``; sub-env
+``cross_goal_8``). ``create_envs`` returns ``{"<robot>-<group>": {task_id: VectorEnv}}``; sub-env
 i of a task runs paired trials ``trial + i``, ``trial + i + n_envs``, ...
 """
 
@@ -95,7 +95,7 @@ class LiberoCross10EnvConfig(EnvConfig):
                     for i in range(n_envs)
                 ]
                 kwargs = {"context": "forkserver"} if env_cls is gym.vector.AsyncVectorEnv else {}
-                out.setdefault(f"{robot}:{task.group}", {})[task.task_id] = env_cls(fns, **kwargs)
+                out.setdefault(f"{robot}-{task.group}", {})[task.task_id] = env_cls(fns, **kwargs)
         return out
 
     def get_env_processors(self):
