@@ -1,0 +1,100 @@
+"""``skelwam-cross10``: the LIBERO-Cross10 protocol (targets x tasks x J paired trials) and its report.
+
+    skelwam-cross10 run --method skelwam --output-dir outputs/cross10 --trials 10 -- \\
+        --policy.path=<checkpoint> --env.action_type=skeleton
+    skelwam-cross10 report --output-dir outputs/cross10
+
+``run`` calls ``lerobot-eval`` once per (robot, task) cell with trials 0..J-1 (``--env.trial=0``,
+``--eval.n_episodes=J``; episode n of a cell is paired trial n) and appends one record per episode
+to ``results.jsonl`` when the cell has finished. A cell whose records are all there is skipped, so
+a crashed run continues where it stopped; an interrupted cell is run again and its records, keyed
+by (method, robot, task, trial), never count twice. Videos are kept only with ``--videos``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ..embodiments import load_embodiment, target_embodiment_names
+from .cross10_report import read_results, write_report
+from .cross10_tasks import TRIALS_PER_TASK, select_tasks
+
+RESULTS_FILE = "results.jsonl"
+
+
+def _done(results: Path, method: str) -> set[tuple[str, str, int]]:
+    if not results.is_file():
+        return set()
+    return {(r["robot"], r["task"], int(r["trial"])) for r in read_results(results) if r["method"] == method}
+
+
+def _cell_records(eval_dir: Path, method: str, robot: str, task_key: str, group: str, trials: int) -> list[dict]:
+    info = json.loads((eval_dir / "eval_info.json").read_text())
+    cell = next((t for t in info["per_task"] if t["task_group"] == group), None)
+    successes = cell["metrics"]["successes"] if cell else []
+    if len(successes) != trials:
+        raise RuntimeError(f"lerobot-eval reported {len(successes)} episodes for {robot}/{task_key}, expected {trials} ({eval_dir})")
+    return [{"method": method, "robot": robot, "task": task_key, "trial": n, "success": bool(s)} for n, s in enumerate(successes)]
+
+
+def run_protocol(method: str, output_dir: str | Path, robots: list[str], tasks: str, trials: int, eval_args: list[str],
+                 videos: bool = False) -> Path:
+    """Evaluate every (robot, task) cell not yet in ``output_dir/results.jsonl``; returns that file."""
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    results = out / RESULTS_FILE
+    done = _done(results, method)
+    cells = [(r, t) for r in robots for t in select_tasks(tasks)]
+    cli = str(Path(sys.executable).with_name("lerobot-eval"))
+    for robot, task in tqdm(cells, desc=f"LIBERO-Cross10 {method}", unit="cell"):
+        if all((robot, task.key, n) in done for n in range(trials)):
+            continue
+        eval_dir = out / "runs" / method / f"{robot}-{task.key}"
+        shutil.rmtree(eval_dir, ignore_errors=True)  # an interrupted cell starts again
+        cmd = [cli, *eval_args, "--env.type=libero_cross10", f"--env.robot={robot}", f"--env.task={task.key}",
+               "--env.trial=0", f"--eval.n_episodes={trials}", f"--output_dir={eval_dir}"]
+        if "--eval.batch_size" not in " ".join(eval_args):
+            cmd.append("--eval.batch_size=1")
+        run = subprocess.run(cmd, capture_output=True, text=True)
+        if run.returncode != 0:
+            raise RuntimeError(f"lerobot-eval failed for {robot}/{task.key} (exit {run.returncode}):\n{run.stderr[-4000:]}")
+        records = _cell_records(eval_dir, method, robot, task.key, f"{robot}-{task.group}", trials)
+        with results.open("a") as f:
+            f.writelines(json.dumps(r) + "\n" for r in records)
+        if not videos:
+            shutil.rmtree(eval_dir / "videos", ignore_errors=True)
+    return results
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="skelwam-cross10", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="evaluate the protocol's cells with lerobot-eval (arguments after -- go to it)")
+    run.add_argument("--method", required=True, help="name of the evaluated method in the results")
+    run.add_argument("--output-dir", required=True)
+    run.add_argument("--robots", default="all", help="comma-separated registry names, or 'all' (the ten targets)")
+    run.add_argument("--tasks", default="all", help="'all', groups (cross_goal) or task keys (cross_goal_8), comma-separated")
+    run.add_argument("--trials", type=int, default=TRIALS_PER_TASK)
+    run.add_argument("--videos", action="store_true", help="keep lerobot-eval's rollout videos")
+    report = sub.add_parser("report", help="write report.json / report.md / PNGs from results.jsonl")
+    report.add_argument("--output-dir", required=True)
+    args, eval_args = parser.parse_known_args(argv)
+    eval_args = [a for a in eval_args if a != "--"]
+    out = Path(args.output_dir)
+    if args.command == "run":
+        robots = target_embodiment_names() if args.robots == "all" else [r.strip() for r in args.robots.split(",") if r.strip()]
+        for robot in robots:
+            load_embodiment(robot)  # unknown names fail here, listing the known ones
+        run_protocol(args.method, out, robots, args.tasks, args.trials, eval_args, args.videos)
+    results = out / RESULTS_FILE
+    if not results.is_file():
+        parser.error(f"no {RESULTS_FILE} in {out}")
+    write_report(results, out / "report")
+    print(f"report written to {out / 'report'}")
