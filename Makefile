@@ -45,6 +45,7 @@ bench: install
 	$(VENV)/bin/python benchmarks/bench_skeleton.py
 	$(VENV)/bin/python benchmarks/bench_decoders.py
 	$(VENV)/bin/python benchmarks/bench_policy.py
+	$(VENV)/bin/python benchmarks/bench_env.py
 
 clean:
 	rm -rf $(VENV) outputs build *.egg-info

@@ -43,9 +43,7 @@ def panda_initial_tcp() -> Pose:
 
     panda = load_embodiment(SOURCE_EMBODIMENT)
     p, R = panda.tcp_pose(torch.as_tensor(MountedPanda.init_qpos.fget(None), dtype=torch.float64))
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R.numpy(), p.numpy()
-    return Pose.of(T[:3, 3], T[:3, :3])
+    return Pose.of(p.numpy(), R.numpy())
 
 
 @functools.cache
@@ -55,8 +53,7 @@ def initial_configuration(name: str) -> torch.Tensor:
     embodiment = load_embodiment(name)
     T_base_tcp = mount_transform(embodiment).inverse() * panda_initial_tcp()
     decoder = make_decoder(embodiment, "eef")
-    R = T_base_tcp.matrix()[:3, :3]
-    target = decoder.targets.from_pose(torch.from_numpy(T_base_tcp.pos), torch.from_numpy(R))
+    target = decoder.targets.from_pose(torch.from_numpy(T_base_tcp.pos), torch.from_numpy(T_base_tcp.matrix()[:3, :3]))
     return decoder.initialize_target(target).x
 
 

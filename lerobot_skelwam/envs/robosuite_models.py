@@ -80,7 +80,7 @@ class RobosuiteParts:
     open_ctrl: str  # "upper" or "lower": the end of the gripper actuators' range that opens the jaw
 
 
-def _site_pose(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> Pose:
+def _site_pose(data: mujoco.MjData, name: str) -> Pose:
     return Pose.of(data.site(name).xpos, data.site(name).xmat)
 
 
@@ -169,7 +169,7 @@ def panda_wrist_camera() -> tuple[Pose, float]:
     mujoco.mj_kinematics(model, data)
     cam = model.camera(f"{robot.naming_prefix}{WRIST_CAMERA}")
     T_world_cam = Pose.of(data.cam_xpos[cam.id], data.cam_xmat[cam.id])
-    T_world_tcp = _site_pose(model, data, robot.grippers[robot.eef_name].important_sites["grip_site"])
+    T_world_tcp = _site_pose(data, robot.grippers[robot.eef_name].important_sites["grip_site"])
     return T_world_tcp.inverse() * T_world_cam, float(model.cam_fovy[cam.id])
 
 
@@ -182,26 +182,9 @@ def _jaw_actuator(spec: mujoco.MjSpec, joint: str, ctrlrange) -> None:
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
 
-def robosuite_parts(embodiment: Embodiment) -> RobosuiteParts:
-    """Cut the embodiment's model into robosuite's robot and gripper models (see the module docstring)."""
+def _gripper_spec(embodiment: Embodiment, full: mujoco.MjSpec, T_fbody_hand: Pose, T_hand_tcp: Pose) -> mujoco.MjSpec:
+    """The bodies below the flange, expressed in the right_hand frame, with robosuite's eef sites at the TCP."""
     cfg = embodiment.config
-    full = embodiment.mjcf_spec()
-    meshdir, texturedir = full.meshdir, full.texturedir
-    model = full.copy().compile()
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    flange_body = model.body(cfg.flange.body).id
-    T_world_fbody = Pose.of(data.xpos[flange_body], data.xmat[flange_body])
-    T_fbody_hand = Pose(np.array(cfg.flange.pos, dtype=float), np.array(cfg.flange.quat, dtype=float))
-    T_hand_tcp = (T_world_fbody * T_fbody_hand).inverse() * _site_pose(model, data, SITE_TCP)
-
-    gripper_roots = [b for b in range(model.nbody) if model.body_parentid[b] == flange_body and b != flange_body]
-    gripper_bodies = set().union(*(_subtree(model, b) for b in gripper_roots)) if gripper_roots else set()
-    sim_joints = tuple(model.joint(j).name for j in range(model.njnt) if model.jnt_bodyid[j] not in gripper_bodies)
-    if set(sim_joints) != set(embodiment.kinematic_joint_names):
-        raise ValueError(f"{cfg.name}: joints outside the gripper {sim_joints} differ from the arm's {embodiment.kinematic_joint_names}")
-
-    # ---- gripper: bodies below the flange, expressed in the right_hand frame ----
     # the flange body comes along as a fixed, massless carrier of the gripper bodies
     gripper = _graft(full, cfg.flange.body, "skelwam_gripper_base", T_fbody_hand.inverse())
     carrier = gripper.body(cfg.flange.body)
@@ -230,10 +213,15 @@ def robosuite_parts(embodiment: Embodiment) -> RobosuiteParts:
         _jaw_actuator(gripper, left, gripper.joint(left).range)
     if not gripper.actuators:
         raise ValueError(f"{cfg.name}: the gripper has no actuator to drive the jaw")
-    _flatten(gripper, meshdir, texturedir)
-    gripper_init = _settle_open_jaw(gripper, cfg.gripper.open_ctrl)
+    _flatten(gripper, full.meshdir, full.texturedir)
+    return gripper
 
-    # ---- robot: everything else under one root body at the MJCF world origin ----
+
+
+def _robot_spec(embodiment: Embodiment, full: mujoco.MjSpec, model: mujoco.MjModel, data: mujoco.MjData, gripper_roots: list[int],
+                gripper_bodies: set[int], sim_joints: tuple[str, ...], T_hand_tcp: Pose) -> mujoco.MjSpec:
+    """Everything but the gripper under one root body at the MJCF world origin, torque motors, right_hand and camera."""
+    cfg = embodiment.config
     tops = [model.body(b).name for b in range(1, model.nbody) if model.body_parentid[b] == 0]
     if len(tops) != 1:
         raise ValueError(f"{cfg.name}: robosuite needs one top-level body, the model has {tops}")
@@ -266,7 +254,31 @@ def robosuite_parts(embodiment: Embodiment) -> RobosuiteParts:
     T_tcp_cam, fovy = panda_wrist_camera()
     T_hand_cam = T_hand_tcp * T_tcp_cam
     hand.add_camera(name=WRIST_CAMERA, pos=T_hand_cam.pos.tolist(), quat=T_hand_cam.quat.tolist(), fovy=fovy)
-    _flatten(robot, meshdir, texturedir)
+    _flatten(robot, full.meshdir, full.texturedir)
+    return robot
+
+
+def robosuite_parts(embodiment: Embodiment) -> RobosuiteParts:
+    """Cut the embodiment's model into robosuite's robot and gripper models (see the module docstring)."""
+    cfg = embodiment.config
+    full = embodiment.mjcf_spec()
+    model = full.copy().compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    flange_body = model.body(cfg.flange.body).id
+    T_world_fbody = Pose.of(data.xpos[flange_body], data.xmat[flange_body])
+    T_fbody_hand = Pose(np.array(cfg.flange.pos, dtype=float), np.array(cfg.flange.quat, dtype=float))
+    T_hand_tcp = (T_world_fbody * T_fbody_hand).inverse() * _site_pose(data, SITE_TCP)
+
+    gripper_roots = [b for b in range(model.nbody) if model.body_parentid[b] == flange_body and b != flange_body]
+    gripper_bodies = set().union(*(_subtree(model, b) for b in gripper_roots)) if gripper_roots else set()
+    sim_joints = tuple(model.joint(j).name for j in range(model.njnt) if model.jnt_bodyid[j] not in gripper_bodies)
+    if set(sim_joints) != set(embodiment.kinematic_joint_names):
+        raise ValueError(f"{cfg.name}: joints outside the gripper {sim_joints} differ from the arm's {embodiment.kinematic_joint_names}")
+
+    gripper = _gripper_spec(embodiment, full, T_fbody_hand, T_hand_tcp)
+    robot = _robot_spec(embodiment, full, model, data, gripper_roots, gripper_bodies, sim_joints, T_hand_tcp)
+    gripper_init = _settle_open_jaw(gripper, cfg.gripper.open_ctrl)
     return RobosuiteParts(_flat_xml(robot), _flat_xml(gripper), sim_joints, gripper_init, cfg.gripper.open_ctrl)
 
 
@@ -283,8 +295,8 @@ def _flat_xml(spec: mujoco.MjSpec) -> str:
     root = ElementTree.fromstring(spec.to_xml())
     for default in root.findall("default"):
         root.remove(default)
-    for joint in root.iter("joint"):  # robosuite adds frictionloss 0.1 where the attribute is missing
-        if joint.get("name") and joint.get("frictionloss") is None:
+    for joint in root.find("worldbody").iter("joint"):  # robosuite adds frictionloss 0.1 where it is missing
+        if joint.get("frictionloss") is None:
             joint.set("frictionloss", repr(float(model.joint(joint.get("name")).frictionloss[0])))
     return ElementTree.tostring(root, encoding="unicode")
 
