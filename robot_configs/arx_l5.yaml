@@ -19,6 +19,7 @@ gripper:
   # fingers travel along y. TCP z = link6 x.
   tcp: {body: link6, pos: [0.137, 0, 0], quat: [0.7071068, 0, 0.7071068, 0]}
 # LIBERO-Cross10 installation. ASSUMPTION: from the Panda's mount the ARX L5 misses the Panda's
-# initial TCP by 50 mm; on a 0.10 m riser 0.15 m closer to the table it reaches it exactly.
+# initial TCP by 50 mm; on a 0.15 m riser 0.20 m closer to the table it reaches it exactly,
+# 0.39 rad from every joint limit.
 simulation:
-  mount: {pos: [0.15, 0.0, 0.10]}
+  mount: {pos: [0.20, 0.0, 0.15]}

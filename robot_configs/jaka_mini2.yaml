@@ -18,7 +18,8 @@ home: [3.1416, 0.4, 1.2, 0.0, 1.5708, 0.0]   # TCP in front of the base (+x), po
 flange: {body: flange, pos: [0, 0, 0], quat: [1, 0, 0, 0]}   # the generated model puts a flange body at DH frame 6
 gripper: {type: shared}
 # LIBERO-Cross10 installation. ASSUMPTION: the mini2 (0.42 m upper arm + forearm) misses the
-# Panda's initial TCP by 156 mm from the Panda's mount; 0.20 m closer to the table on a 0.05 m
-# riser it reaches it exactly.
+# Panda's initial TCP by 156 mm from the Panda's mount; 0.20 m closer to the table on a 0.15 m
+# riser it reaches it exactly, 0.55 rad from every joint limit (on a 0.05 m riser joint 5 sat
+# 0.04 rad from its limit and the arm could not move up).
 simulation:
-  mount: {pos: [0.20, 0.0, 0.05]}
+  mount: {pos: [0.20, 0.0, 0.15]}

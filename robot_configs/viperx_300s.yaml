@@ -17,3 +17,8 @@ gripper:
   stroke: 0.072
   # The model's pinch site, 0.1 m along gripper_link's x (approach); fingers travel along y. TCP z = link x.
   tcp: {body: gripper_link, pos: [0.1, 0, 0], quat: [0.7071068, 0, 0.7071068, 0]}
+# LIBERO-Cross10 installation. ASSUMPTION: from the Panda's mount the ViperX reaches the Panda's
+# initial TCP but cannot move 8 cm from it in every direction; 0.10 m closer on a 0.05 m riser it
+# can, 0.76 rad from every joint limit.
+simulation:
+  mount: {pos: [0.10, 0.0, 0.05]}

@@ -38,6 +38,7 @@ class LiberoCross10EnvConfig(EnvConfig):
     episode_length: int | None = None  # default: LIBERO's per-suite length
     observation_height: int = 224
     observation_width: int = 224
+    hard_reset: bool = True  # LIBERO's default; False restores the state without rebuilding the scene
     camera_name_mapping: dict[str, str] | None = None
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
@@ -81,6 +82,7 @@ class LiberoCross10EnvConfig(EnvConfig):
             "observation_width": self.observation_width,
             "camera_name_mapping": self.camera_name_mapping,
             "control_freq": self.fps,
+            "hard_reset": self.hard_reset,
         }
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):

@@ -10,7 +10,8 @@ Action interfaces (``action_type``):
   decoder from the measured configuration; the policy's action queue is the receding horizon
   (SkelWAM executes 10 of its 32 states) and the observed state follows the feedback rule;
 - ``eef``: LIBERO's 7-D delta-EEF action (world-frame translation x 0.05 m, axis-angle x 0.5 rad,
-  gripper -1 open / +1 close, robosuite's OSC_POSE scaling), realised by the EEF-only decoder.
+  gripper -1 open / +1 close, robosuite's OSC_POSE scaling) accumulated on a goal pose that stays
+  within 5 cm of the measured TCP, realised by the EEF-only decoder.
 Every interface ends in joint targets for robosuite's joint-position controller.
 
 Observations: ``pixels`` (the native agent-view and eye-in-hand images), ``skeleton_state``
@@ -22,6 +23,7 @@ processor gives LIBERO-trained policies the state they expect.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import gymnasium as gym
@@ -43,6 +45,7 @@ ACTION_TYPES = ("native", "skeleton", "eef")
 AGENT_VIEW, WRIST_VIEW = "agentview", "robot0_eye_in_hand"
 DEFAULT_CAMERA_MAPPING = {f"{AGENT_VIEW}_image": "native_external", f"{WRIST_VIEW}_image": "native_wrist"}
 JOINT_KP = 300.0  # joint-position controller stiffness (robosuite scales it by the mass matrix)
+EEF_GOAL_LEAD = 0.05  # metres: how far the eef interface's goal may run ahead of the measured TCP
 _IDENTITY_SCALE = 100.0  # controller input/output range: deltas pass through unscaled
 _PREFIX = "robot0_"
 
@@ -62,6 +65,7 @@ def _axis_angle_matrix(v: np.ndarray) -> np.ndarray:
     return R.reshape(3, 3)
 
 
+@functools.cache
 def _osc_pose_scale() -> tuple[float, float]:
     """robosuite's OSC_POSE output scale: metres and radians per unit of LIBERO's action."""
     import robosuite
@@ -76,6 +80,7 @@ class LiberoCross10Env(gym.Env):
     Args:
         trial: paired-trial index of the first episode; each reset advances it by ``trial_stride``.
         observation_height, observation_width: camera image size (pixels); ``cameras=False`` renders none.
+        hard_reset: LIBERO rebuilds the scene on every reset (its default); False only restores the state.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -95,6 +100,7 @@ class LiberoCross10Env(gym.Env):
         num_steps_wait: int = 10,
         control_freq: int = 20,
         decoder: str = "full",
+        hard_reset: bool = True,
     ):
         super().__init__()
         if action_type not in ACTION_TYPES:
@@ -106,7 +112,7 @@ class LiberoCross10Env(gym.Env):
         self.cameras, self.num_steps_wait, self.control_freq = cameras, num_steps_wait, control_freq
         self.observation_height, self.observation_width = observation_height, observation_width
         self.camera_name_mapping = camera_name_mapping or DEFAULT_CAMERA_MAPPING
-        self.decoder_kind = decoder
+        self.decoder_kind, self.hard_reset = decoder, hard_reset
         self._max_episode_steps = episode_length or task.episode_length
         files = task_files(task)
         self.task_description, self._bddl, self._init_states = files.language, files.bddl_file, files.init_states
@@ -146,7 +152,7 @@ class LiberoCross10Env(gym.Env):
             camera_widths=self.observation_width,
             use_camera_obs=self.cameras,
             control_freq=self.control_freq,
-            hard_reset=True,
+            hard_reset=self.hard_reset,
         )
         robot_config = env.env.robot_configs[0]
         n = len(self.embodiment.kinematic_joint_names)
@@ -225,6 +231,7 @@ class LiberoCross10Env(gym.Env):
             self.decoder = make_decoder(self.embodiment, kind, task_frame=self.task_frame, T_world_base=self.T_world_base, config=config, x_init=x)
         for _ in range(self.num_steps_wait):
             raw = self._apply(self._x_command, self._jaw)
+        self._p_goal, self._R_goal = self.tcp_pose_world(self._x_command)
         self._steps = 0
         return self._observation(raw), {"is_success": False, "trial": self.current_trial}
 
@@ -247,11 +254,16 @@ class LiberoCross10Env(gym.Env):
             self._intent = torch.as_tensor(action, dtype=torch.float64)
             return result.x, float(action[STATE_DIM - 1]), result
         dpos, drot = _osc_pose_scale()
-        p, R = self.tcp_pose_world()
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        p_goal = p + dpos * a[:3]
-        R_goal = _axis_angle_matrix(drot * a[3:6]) @ R
-        result = self.decoder.decode_pose(torch.from_numpy(p_goal), torch.from_numpy(R_goal), x_now, self._x_command)
+        # the deltas accumulate on a goal pose (a zero delta holds still, velocity-limited steps do not
+        # bend the path), kept within EEF_GOAL_LEAD of the measured TCP so it never winds up
+        p_now, _ = self.tcp_pose_world()
+        p_goal = self._p_goal + dpos * a[:3]
+        lead = p_goal - p_now
+        if np.linalg.norm(lead) > EEF_GOAL_LEAD:
+            p_goal = p_now + lead * (EEF_GOAL_LEAD / np.linalg.norm(lead))
+        self._p_goal, self._R_goal = p_goal, _axis_angle_matrix(drot * a[3:6]) @ self._R_goal
+        result = self.decoder.decode_pose(torch.from_numpy(self._p_goal), torch.from_numpy(self._R_goal), x_now, self._x_command)
         return result.x, -float(a[6]), result
 
     def step(self, action):
@@ -270,9 +282,9 @@ class LiberoCross10Env(gym.Env):
         return self._observation(raw), 0.0 if not success else 1.0, success, truncated, info
 
     # ---- observations ------------------------------------------------------------------------
-    def tcp_pose_world(self) -> tuple[np.ndarray, np.ndarray]:
-        """Measured TCP position (3,) and rotation (3, 3) in the world."""
-        p, R = self.embodiment.tcp_pose(self.measured_configuration())
+    def tcp_pose_world(self, x: torch.Tensor | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """TCP position (3,) and rotation (3, 3) in the world at arm coordinates ``x`` (default: measured)."""
+        p, R = self.embodiment.tcp_pose(self.measured_configuration() if x is None else x)
         T = self.T_world_base.numpy()
         return T[:3, :3] @ p.numpy() + T[:3, 3], T[:3, :3] @ R.numpy()
 

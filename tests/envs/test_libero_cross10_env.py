@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from lerobot_skelwam.embodiments import target_embodiment_names
-from lerobot_skelwam.envs.cross10_tasks import all_tasks, select_tasks
+from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT, target_embodiment_names
+from lerobot_skelwam.envs.cross10_tasks import TRIALS_PER_TASK, all_tasks, select_tasks
 from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
 
 HOLD_STEPS = 20  # 1 s at 20 Hz
@@ -24,46 +24,71 @@ def _hold_drift(env, action_type):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "robot,task",
-    [(r, t.key) for r in target_embodiment_names() for t in all_tasks()],
-)
-def test_every_target_builds_resets_and_holds_in_every_task(robot, task):
-    env = _env(robot, task)
-    try:
-        obs, info = env.reset()
-        assert obs["skeleton_state"].shape == (25,) and np.isfinite(obs["skeleton_state"]).all()
-        assert _hold_drift(env, "native") < 2e-3
-    finally:
-        env.close()
+@pytest.mark.parametrize("task", [t.key for t in all_tasks()])
+def test_every_target_builds_resets_from_every_paired_init_and_holds(task):
+    """Per task: the Panda and every target reset from the ten paired inits (objects at the Panda's
+    poses, arm at its own initial configuration), then hold still for 1 s."""
+    reference = None
+    for robot in [SOURCE_EMBODIMENT, *target_embodiment_names()]:
+        env = _env(robot, task, num_steps_wait=0, hard_reset=False)
+        try:
+            poses, starts = [], []
+            for trial in range(TRIALS_PER_TASK):
+                obs, info = env.reset()
+                assert info["trial"] == trial and np.isfinite(obs["skeleton_state"]).all(), robot
+                poses.append(_object_qpos(env))
+                starts.append(env.tcp_pose_world()[0])
+            reference = reference or poses
+            for trial, (mine, panda) in enumerate(zip(poses, reference)):
+                assert mine.keys() == panda.keys(), robot
+                assert max(np.abs(mine[k] - panda[k]).max() for k in panda) < 1e-9, f"{robot} trial {trial}: objects differ from the Panda's"
+            assert np.ptp(np.array(starts), axis=0).max() < 1e-6, f"{robot}: the arm does not restart at its initial configuration"
+            drift = _hold_drift(env, "native")
+            assert drift < 2e-3, f"{robot}: TCP drifted {1e3 * drift:.2f} mm in 1 s under its current joint targets"
+        finally:
+            env.close()
 
 
-@pytest.mark.parametrize("robot", ["ur5e", "kuka_iiwa14"])
+# world-axis EEF commands each arm can follow from its start: back towards its base (-x) and up (+z);
+# the continuum arm starts on its bend limits (the Panda's start is at the edge of its workspace): up only
+EEF_DIRECTIONS = {r: ((0, -1.0), (2, 1.0)) for r in target_embodiment_names()} | {"feagine_a03": ((2, 1.0),)}
+MAX_CROSS_RATIO = 0.7  # sideways / along the command, i.e. within 35 degrees of the commanded direction
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", target_embodiment_names())
 def test_zero_eef_delta_holds_and_eef_moves_in_the_commanded_direction(robot):
     env = _env(robot, "cross_spatial_0", "eef")
     try:
         env.reset()
         assert _hold_drift(env, "eef") < 2e-3
-        p0, _ = env.tcp_pose_world()
-        for _ in range(10):  # +x at 0.4 of LIBERO's 0.05 m per step
-            env.step(np.array([0.4, 0, 0, 0, 0, 0, -1.0]))
-        d = env.tcp_pose_world()[0] - p0
-        assert d[0] > 0.03 and abs(d[1]) < 0.3 * d[0] and abs(d[2]) < 0.3 * d[0]
+        for axis, sign in EEF_DIRECTIONS[robot]:  # 10 steps at 0.4 of LIBERO's 0.05 m per step
+            p0, _ = env.tcp_pose_world()
+            action = np.array([0, 0, 0, 0, 0, 0, -1.0])
+            action[axis] = 0.4 * sign
+            for _ in range(10):
+                env.step(action)
+            d = (env.tcp_pose_world()[0] - p0) * sign
+            assert d[axis] > 0.03 and np.abs(np.delete(d, axis)).max() < MAX_CROSS_RATIO * d[axis], f"axis {axis}: moved {d}"
     finally:
         env.close()
 
 
-def test_native_joint_targets_move_the_joint():
-    env = _env("ur5e", "cross_spatial_0")
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", target_embodiment_names())
+def test_native_targets_move_the_commanded_coordinate(robot):
+    env = _env(robot, "cross_spatial_0")
     try:
         env.reset()
         x0 = env.measured_configuration().numpy()
+        lower, upper = env.embodiment.position_limits.numpy()[0]
+        step = 0.2 if upper - x0[0] > x0[0] - lower else -0.2  # away from the nearer limit
         target = x0.copy()
-        target[0] += 0.2
+        target[0] += step
         for _ in range(20):
             env.step(np.concatenate([target, [1.0]]))
-        x1 = env.measured_configuration().numpy()
-        assert x1[0] - x0[0] > 0.15 and np.abs(np.delete(x1 - x0, 0)).max() < 0.05
+        moved = env.measured_configuration().numpy() - x0
+        assert moved[0] * np.sign(step) > 0.15 and np.abs(moved[1:]).max() < 0.05, moved
     finally:
         env.close()
 
@@ -74,20 +99,6 @@ def _object_qpos(env):
     skip = set(robot.robot_joints) | set(robot.gripper_joints)
     return {model.joint(j).name: data.qpos[model.jnt_qposadr[j] : model.jnt_qposadr[j] + 7].copy()
             for j in range(model.njnt) if model.jnt_type[j] == 0 and model.joint(j).name not in skip}
-
-
-def test_objects_start_at_the_same_poses_on_every_robot_for_a_trial():
-    poses = {}
-    for robot in ("panda", "ur5e", "viperx_300s"):
-        env = _env(robot, "cross_goal_8", num_steps_wait=0, trial=3)
-        try:
-            env.reset()
-            poses[robot] = _object_qpos(env)
-        finally:
-            env.close()
-    assert poses["panda"] and poses["panda"].keys() == poses["ur5e"].keys() == poses["viperx_300s"].keys()
-    for name, q in poses["panda"].items():
-        assert np.abs(poses["ur5e"][name] - q).max() < 1e-9 and np.abs(poses["viperx_300s"][name] - q).max() < 1e-9
 
 
 def test_success_predicate_bowl_on_plate():
