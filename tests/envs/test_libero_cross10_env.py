@@ -119,3 +119,23 @@ def test_success_predicate_bowl_on_plate():
         assert info["is_success"] and terminated and reward == 1.0
     finally:
         env.close()
+
+
+def test_skeleton_states_hold_and_move_the_tcp_through_the_decoder():
+    env = _env("ur5e", "cross_spatial_0", "skeleton")
+    try:
+        obs, _ = env.reset()
+        z = obs["agent_pos"].copy()  # the feedback-rule state of the measured configuration
+        p0, _ = env.tcp_pose_world()
+        for _ in range(HOLD_STEPS):
+            obs, _, _, _, info = env.step(z)
+        assert info["decode_status"] == "reached" and np.linalg.norm(env.tcp_pose_world()[0] - p0) < 2e-3
+        z_up = z.copy()
+        z_up[17] += 0.05  # task-frame TCP z (metres: the env's task frame has unit scale)
+        for _ in range(HOLD_STEPS):
+            obs, _, _, _, info = env.step(z_up)
+        d = env.tcp_pose_world()[0] - p0
+        assert abs(d[2] - 0.05) < 5e-3 and np.abs(d[:2]).max() < 5e-3, d
+        assert np.abs(obs["agent_pos"][15:18] - z_up[15:18]).max() < 5e-3  # measured TCP fed back
+    finally:
+        env.close()
