@@ -164,6 +164,10 @@ class LiberoCross10Env(gym.Env):
             robot_config["initial_qpos"] = self.embodiment.kinematic_joint_positions(x0).numpy()
         if n != len(env.env.robots[0].robot_joints):
             raise RuntimeError(f"{self.robot}: robosuite arm has {len(env.env.robots[0].robot_joints)} joints, the embodiment {n}")
+        # robots (and their controllers) are built from robot_configs only on a hard reset: rebuild once
+        env.env.hard_reset = True
+        env.reset()
+        env.env.hard_reset = self.hard_reset
         self._env = env
 
     @property

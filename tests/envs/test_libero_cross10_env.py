@@ -43,6 +43,8 @@ def test_every_target_builds_resets_from_every_paired_init_and_holds(task):
                 assert mine.keys() == panda.keys(), robot
                 assert max(np.abs(mine[k] - panda[k]).max() for k in panda) < 1e-9, f"{robot} trial {trial}: objects differ from the Panda's"
             assert np.ptp(np.array(starts), axis=0).max() < 1e-6, f"{robot}: the arm does not restart at its initial configuration"
+            env.num_steps_wait = 10  # LIBERO's settling steps, then hold for 1 s
+            env.reset()
             drift = _hold_drift(env, "native")
             assert drift < 2e-3, f"{robot}: TCP drifted {1e3 * drift:.2f} mm in 1 s under its current joint targets"
         finally:
