@@ -2,6 +2,7 @@
 LeRobot loads, states equal to FK of the recorded joints, no robot pixels in the canonical views,
 lerobot-train accepting the result, resuming, and malformed input rejected without leftovers."""
 
+import importlib.util
 import json
 import os
 import signal
@@ -27,6 +28,7 @@ from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW
 from lerobot_skelwam.vision import draw_centerline
 
 TASK, SIZE = "cross_spatial_0", 96
+REPLAY_SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "skeleton_replay.py"
 pytestmark = pytest.mark.slow
 
 
@@ -115,6 +117,20 @@ def test_lerobot_train_accepts_the_canonical_dataset(converted, tmp_path):
     run = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "HF_HUB_OFFLINE": "1"}, timeout=900)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-5000:]
     assert (tmp_path / "train" / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").is_file()
+
+
+def test_canonical_actions_replayed_open_loop_redo_the_demo(converted):
+    """The dataset's skeleton actions, sent through LIBERO-Cross10's skeleton interface to the Franka
+    from the demo's init state, succeed as the demo did (``experiments/skeleton_replay.py``)."""
+    spec = importlib.util.spec_from_file_location("skeleton_replay", REPLAY_SCRIPT)
+    replay = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(replay)
+    _, folders = converted
+    demo = replay.episode_actions(folders["canonical"], 1)
+    (trial,) = replay.replay_arm("panda", TASK, demo, episode_length=len(demo[0][0]) + 20)["trials"]
+    assert trial["start_tcp_gap_mm"] < 1.0, trial  # episode 0 was recorded from paired trial 0's init state
+    assert trial["success"] and trial["steps"] <= trial["demo_steps"] + 5, trial
+    assert trial["tcp_error_mm_max"] < 30.0, trial  # one control step of lag at the demo's speed
 
 
 def test_an_interrupted_conversion_leaves_no_dataset_and_resumes(demos, tmp_path, monkeypatch):
