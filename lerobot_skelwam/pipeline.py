@@ -55,6 +55,11 @@ DEFAULT_ROBOTS = f"{SOURCE_EMBODIMENT},ur5e,kinova_gen3,feagine_a03"
 CHECKPOINT = Path("checkpoints") / "last" / "pretrained_model"
 
 
+def _newer(path: Path, than: Path) -> bool:
+    """``path`` exists and was written after ``than`` (or ``than`` is missing)."""
+    return path.is_file() and (not than.is_file() or path.stat().st_mtime_ns >= than.stat().st_mtime_ns)
+
+
 def steps_done(line: str) -> int | None:
     """Steps done so far from a line of ``lerobot-train``'s output: its tqdm bar (``| 1850/3000 [``) or
     a log line's ``step:`` (exact below 1000 only: LeRobot writes ``step:2K`` above)."""
@@ -121,13 +126,15 @@ class Pipeline:
 
     # ---- bookkeeping --------------------------------------------------------------------------
     def _done(self, stage: str) -> bool:
+        from .envs.cross10_protocol import RESULTS_FILE
+
         p = self.paths
         return {
             "demos": lambda: (p["demos"] / "success_report.json").is_file(),
             "dataset": lambda: (p["dataset"] / "meta" / "info.json").is_file(),
             "train": lambda: all(self._trained(run) for run in self.training_runs()),
             "eval": lambda: self._eval_complete(),
-            "report": lambda: (p["report"] / "report.json").is_file(),
+            "report": lambda: _newer(p["report"] / "report.json", p["eval"] / RESULTS_FILE),
             "hub": lambda: False,  # always staged again (cheap), uploaded unless a dry run
         }[stage]()
 
@@ -135,10 +142,12 @@ class Pipeline:
         self.out.mkdir(parents=True, exist_ok=True)
         self.paths["logs"].mkdir(exist_ok=True)
         stages = [s for s in STAGES if s in self.c.stages and (s != "hub" or self.c.hub_prefix)]
+        ran = False  # once a stage runs, the later ones are stale: they read what it wrote
         for stage in stages:
-            if self._done(stage):
+            if not ran and self._done(stage):
                 print(f"[{stage}] done already, skipped", flush=True)
                 continue
+            ran = True
             print(f"[{stage}] running", flush=True)
             start = time.perf_counter()
             getattr(self, f"stage_{stage}")()

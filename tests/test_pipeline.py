@@ -86,6 +86,16 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys):
     for stage in ("demos", "dataset", "train", "eval", "report"):
         assert f"[{stage}] done already, skipped" in printed
     assert (stage_b / "model.safetensors").stat().st_mtime_ns == before
+
+    # a cell evaluated again (its record dropped) makes the report stale: it is rebuilt, not skipped
+    results_file = out / "eval" / "results.jsonl"
+    results_file.write_text("".join(line for line in results_file.read_text().splitlines(keepends=True) if '"diffusion"' not in line))
+    report_before = (out / "report" / "report.json").stat().st_mtime_ns
+    main(["--output-dir", str(out), *ARGS])
+    printed = capsys.readouterr().out
+    assert "[train] done already, skipped" in printed and "[eval] running" in printed and "[report] running" in printed
+    assert (out / "report" / "report.json").stat().st_mtime_ns > report_before
+    assert json.loads((out / "report" / "report.json").read_text())["diffusion"]["targets"]["ur5e"]["episodes"] == 1
     with pytest.raises(ValueError, match="user/name"):
         repo_ids("no-slash")
 
