@@ -7,6 +7,7 @@ direction the fingers travel.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -64,10 +65,16 @@ class EmbodimentConfig:
 
 
 def _pose(d: dict, where: str) -> BodyPose:
+    """The pose with its quaternion normalised (MuJoCo normalises body quaternions when it compiles;
+    poses composed outside MuJoCo from a non-unit one would be scaled)."""
     try:
-        return BodyPose(str(d["body"]), tuple(map(float, d.get("pos", (0, 0, 0)))), tuple(map(float, d.get("quat", (1, 0, 0, 0)))))
+        body, pos, quat = str(d["body"]), tuple(map(float, d.get("pos", (0, 0, 0)))), tuple(map(float, d.get("quat", (1, 0, 0, 0))))
     except (KeyError, TypeError) as err:
         raise EmbodimentConfigError(f"{where}: expected {{body, pos, quat}}, got {d!r}") from err
+    norm = math.sqrt(sum(q * q for q in quat))
+    if len(pos) != 3 or len(quat) != 4 or norm < 1e-9:
+        raise EmbodimentConfigError(f"{where}: expected pos (3 numbers) and a non-zero quat (w, x, y, z), got {d!r}")
+    return BodyPose(body, pos, tuple(q / norm for q in quat))
 
 
 def load_config(path: Path) -> EmbodimentConfig:

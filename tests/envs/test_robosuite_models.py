@@ -1,4 +1,5 @@
-"""The robosuite models of LIBERO-Cross10 are cut from the registry model: same kinematics, one motor per joint."""
+"""The robosuite models of LIBERO-Cross10 are cut from the registry model: same kinematics, the
+same gripper bodies in the same place, one motor per joint."""
 
 import mujoco
 import numpy as np
@@ -6,6 +7,7 @@ import pytest
 import torch
 
 from lerobot_skelwam.embodiments import load_embodiment, target_embodiment_names
+from lerobot_skelwam.embodiments.model import SITE_TCP
 from lerobot_skelwam.envs.libero_robots import initial_configuration, panda_initial_tcp, register_libero_robot
 from lerobot_skelwam.envs.robosuite_models import mount_transform, robosuite_parts
 
@@ -26,6 +28,11 @@ def test_grip_site_is_the_registry_tcp(name):
     e = load_embodiment(name)
     robot, gripper, model = _robosuite_model(name)
     data = mujoco.MjData(model)
+    own = e.mujoco_model()  # the registry's own model: where its gripper bodies sit relative to the TCP
+    own_data = mujoco.MjData(own)
+    jaw = [n[len("gripper0_"):] for n in (model.body(b).name for b in range(model.nbody))
+           if n.startswith("gripper0_") and mujoco.mj_name2id(own, mujoco.mjtObj.mjOBJ_BODY, n[len("gripper0_"):]) >= 0]
+    assert len(jaw) >= 3, jaw  # the flange carrier and at least two finger bodies
     parts = robosuite_parts(e)
     assert model.nu == len(parts.sim_joints) + len(gripper.actuators)
     assert [model.actuator(f"robot0_torq_{j}").trnid[0] for j in parts.sim_joints] == [model.joint(f"robot0_{j}").id for j in parts.sim_joints]
@@ -40,6 +47,14 @@ def test_grip_site_is_the_registry_tcp(name):
         R_sim = R_wb.T @ data.site(gripper.important_sites["grip_site"]).xmat.reshape(3, 3)
         assert np.abs(p_sim - p.numpy()).max() < 1e-6
         assert np.abs(R_sim - R.numpy()).max() < 1e-6
+        for j, v in zip(e.kinematic_joint_names, e.kinematic_joint_positions(x).numpy()):
+            own_data.qpos[own.jnt_qposadr[own.joint(j).id]] = v
+        mujoco.mj_kinematics(own, own_data)
+        grip, tcp = data.site(gripper.important_sites["grip_site"]), own_data.site(SITE_TCP)
+        for body in jaw:  # body positions in the TCP frame, open jaw in both (qpos0)
+            in_scene = grip.xmat.reshape(3, 3).T @ (data.body(f"gripper0_{body}").xpos - grip.xpos)
+            in_own = tcp.xmat.reshape(3, 3).T @ (own_data.body(body).xpos - tcp.xpos)
+            assert np.abs(in_scene - in_own).max() < 1e-6, (body, in_scene, in_own)
 
 
 @pytest.mark.parametrize("name", target_embodiment_names())

@@ -153,7 +153,8 @@ def test_two_arms_at_the_same_tcp_pose_give_the_same_canonical_views(ur5e):
         T_a, T_b = _T_world_tcp(ur5e), _T_world_tcp(other)
         assert np.linalg.norm(T_a[:3, 3] - T_b[:3, 3]) < 1e-3 and np.abs(T_a[:3, :3] - T_b[:3, :3]).max() < 1e-2
         a, b = ur5e.images(), other.images()
-        assert np.abs(a["native_wrist"].astype(int) - b["native_wrist"].astype(int)).mean() > 1.0  # natively they differ
+        # natively they differ (the arms' links), though both wrist cameras see the same shared jaw
+        assert np.abs(a["native_external"].astype(int) - b["native_external"].astype(int)).mean() > 1.0
         wrist = np.abs(a["wrist"].astype(int) - b["wrist"].astype(int))
         assert wrist.mean() < 1.0 and np.mean(wrist.max(-1) > 40) < 0.01, wrist.mean()
 
