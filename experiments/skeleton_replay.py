@@ -27,10 +27,13 @@ from tqdm import tqdm
 TRACK = slice(15, 18)  # task-frame TCP position (m) in the 25-D canonical state
 
 
-def episode_actions(dataset: Path, episodes: int) -> list[np.ndarray]:
-    """(T, 25) canonical actions and the (25,) first state of episodes 0..episodes-1."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+def episode_actions(dataset: Path, episodes: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(T, 25) canonical actions and the (25,) first state of each of episodes 0..episodes-1."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
 
+    available = LeRobotDatasetMetadata("local/replay", root=dataset).total_episodes
+    if available < episodes:
+        raise ValueError(f"{dataset} holds {available} episodes; {episodes} trials need as many (one demo per paired trial)")
     ds = LeRobotDataset("local/replay", root=dataset, episodes=list(range(episodes)))
     table = ds.hf_dataset.with_format("numpy", columns=["episode_index", "action", "observation.state"])[:]
     out = []
@@ -127,12 +130,12 @@ def main(argv: list[str] | None = None) -> None:
         futures = [pool.submit(replay_arm, r, args.task, demos, args.episode_length) for r in robots if r not in results]
         for future in tqdm(as_completed(futures), total=len(futures), desc="replay", unit="arm"):
             result = future.result()
-            results[result["robot"]] = result["trials"]
-            (arms_dir / f"{result['robot']}.json").write_text(json.dumps(result["trials"]))
             gap = max(t["start_tcp_gap_mm"] for t in result["trials"])
             if result["robot"] == SOURCE_EMBODIMENT and gap > 5.0:
                 raise RuntimeError(f"the Franka's first TCP differs from the dataset's by {gap:.1f} mm: episode j was not "
                                    "recorded from paired trial j's init state, so the replay does not pair them")
+            results[result["robot"]] = result["trials"]
+            (arms_dir / f"{result['robot']}.json").write_text(json.dumps(result["trials"]))
     rows = []
     for robot in robots:
         trials = results[robot]
