@@ -5,8 +5,10 @@ Paired trial j starts from LIBERO init state j, the state demo j of the converte
 recorded from (checked on the Franka: its first canonical state must match the episode's). A policy
 that reproduced the demonstrations exactly would score what this scores; a target's shortfall is
 the decoder's (reach, joint limits, IK) or the target's gripper, not the policy's. Per arm it writes
-success with 95% Wilson intervals and the TCP tracking error (mm, task frame: measured TCP after each
-step against the action's TCP).
+success with 95% Wilson intervals, the start pose's gap to the demo's (mm, degrees), the TCP
+tracking error (mm, task frame: measured TCP after each step against the action's TCP), and how the
+decoder ended on the demo's steps (% reached; not reached with a joint on its per-step velocity
+bound; not reached with a joint on a position limit only; unreachable with no limit active).
 
     python experiments/skeleton_replay.py --dataset outputs/transfer/dataset/canonical \\
         --output-dir outputs/transfer/replay --trials 10
@@ -25,6 +27,8 @@ import torch
 from tqdm import tqdm
 
 TRACK = slice(15, 18)  # task-frame TCP position (m) in the 25-D canonical state
+ROTATION = slice(18, 24)  # task-frame TCP rotation (6-D) in the 25-D canonical state
+STATUSES = ("reached", "velocity", "position", "unreachable")  # how a decode ended, see decode_outcome()
 
 
 def episode_actions(dataset: Path, episodes: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -43,10 +47,19 @@ def episode_actions(dataset: Path, episodes: int) -> list[tuple[np.ndarray, np.n
     return out
 
 
+def decode_outcome(info: dict) -> str:
+    """One of STATUSES for a step's decode: a clipped one split by the limit that held it."""
+    if info["decode_status"] != "clipped":
+        return info["decode_status"]
+    return "velocity" if info["decode_velocity_limited"] else "position"
+
+
 def replay_arm(robot: str, task_key: str, demos: list[tuple[np.ndarray, np.ndarray]], episode_length: int) -> dict:
-    """Replay every demo on ``robot``; per trial: success, steps, TCP tracking error (mm)."""
+    """Replay every demo on ``robot``; per trial: success, steps, the start pose's gap to the demo's
+    (mm, degrees), TCP tracking error (mm), and the % of the demo's steps whose decode ended in each status."""
     from lerobot_skelwam.envs.cross10_tasks import select_tasks
     from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
+    from lerobot_skelwam.skeleton import rot6d_to_matrix, rotation_angle_between
 
     (task,) = select_tasks(task_key)
     env = LiberoCross10Env(robot, task, action_type="skeleton", cameras=False, episode_length=episode_length)
@@ -56,19 +69,24 @@ def replay_arm(robot: str, task_key: str, demos: list[tuple[np.ndarray, np.ndarr
             env.trial = trial
             obs, _ = env.reset()
             start_gap = float(np.abs(obs["skeleton_state"][TRACK] - first_state[TRACK]).max())
-            errors, success, steps = [], False, 0
+            start_turn = float(rotation_angle_between(*(rot6d_to_matrix(torch.as_tensor(s[ROTATION], dtype=torch.float64))
+                                                        for s in (obs["skeleton_state"], first_state))))
+            errors, statuses, success, steps = [], [], False, 0
             for t in range(episode_length):
                 action = actions[min(t, len(actions) - 1)]  # past its end the demo holds its last command
-                obs, _, success, _, _ = env.step(action.astype(np.float32))
+                obs, _, success, _, info = env.step(action.astype(np.float32))
                 steps = t + 1
                 p_task = obs["native_state"][env.embodiment.dof : env.embodiment.dof + 3]
                 if t < len(actions):
                     errors.append(float(np.linalg.norm(p_task - action[TRACK])))
+                    statuses.append(decode_outcome(info))
                 if success:
                     break
             trials.append({"trial": trial, "success": bool(success), "steps": steps, "demo_steps": len(actions),
-                           "start_tcp_gap_mm": 1000 * start_gap, "tcp_error_mm_mean": 1000 * float(np.mean(errors)),
-                           "tcp_error_mm_max": 1000 * float(np.max(errors))})
+                           "start_tcp_gap_mm": 1000 * start_gap, "start_rotation_gap_deg": float(np.degrees(start_turn)),
+                           "tcp_error_mm_mean": 1000 * float(np.mean(errors)),
+                           "tcp_error_mm_max": 1000 * float(np.max(errors)),
+                           "decode_pct": {s: 100 * statuses.count(s) / len(statuses) for s in STATUSES}})
     finally:
         env.close()
     return {"robot": robot, "trials": trials}
@@ -143,12 +161,17 @@ def main(argv: list[str] | None = None) -> None:
         lo, hi = wilson_interval(k, n)
         rows.append({"robot": robot, "label": load_embodiment(robot).display_name.split(" (")[0], "successes": k,
                      "episodes": n, "success": 100 * k / n, "wilson95": [100 * lo, 100 * hi],
+                     "start_tcp_gap_mm": float(np.max([t["start_tcp_gap_mm"] for t in trials])),
+                     "start_rotation_gap_deg": float(np.max([t["start_rotation_gap_deg"] for t in trials])),
                      "tcp_error_mm_mean": float(np.mean([t["tcp_error_mm_mean"] for t in trials])),
-                     "tcp_error_mm_max": float(np.max([t["tcp_error_mm_max"] for t in trials])), "trials": trials})
+                     "tcp_error_mm_max": float(np.max([t["tcp_error_mm_max"] for t in trials])),
+                     "decode_pct": {s: float(np.mean([t["decode_pct"][s] for t in trials])) for s in STATUSES}, "trials": trials})
     (args.output_dir / "replay.json").write_text(json.dumps({"task": args.task, "dataset": str(args.dataset), "arms": rows}, indent=1))
-    lines = ["| Arm | success (95% Wilson) | TCP error mean / max (mm) |", "|---|---|---|"]
+    lines = ["| Arm | success (95% Wilson) | start gap, max (mm / deg) | TCP error mean / max (mm) "
+             "| demo steps decoded: reached / velocity-bound / position-limited / unreachable (%) |", "|---|---|---|---|---|"]
     lines += [f"| {r['label']} | {r['success']:.0f} ({r['successes']}/{r['episodes']}, {r['wilson95'][0]:.0f}-{r['wilson95'][1]:.0f}) "
-              f"| {r['tcp_error_mm_mean']:.1f} / {r['tcp_error_mm_max']:.1f} |" for r in rows]
+              f"| {r['start_tcp_gap_mm']:.1f} / {r['start_rotation_gap_deg']:.1f} | {r['tcp_error_mm_mean']:.1f} / {r['tcp_error_mm_max']:.1f} | "
+              + " / ".join(f"{r['decode_pct'][s]:.0f}" for s in STATUSES) + " |" for r in rows]
     (args.output_dir / "replay.md").write_text("\n".join(lines) + "\n")
     figure(rows, args.output_dir / "replay.png")
     print("\n".join(lines))

@@ -399,6 +399,7 @@ class LiberoCross10Env(gym.Env):
         info = {"is_success": success, "task": self.task, "trial": self.current_trial}
         if result is not None:
             info["decode_status"] = result.status.value
+            info["decode_velocity_limited"] = result.velocity_limited
         return self._observation(), 0.0 if not success else 1.0, success, truncated, info
 
     # ---- observations ------------------------------------------------------------------------

@@ -128,9 +128,10 @@ def test_canonical_actions_replayed_open_loop_redo_the_demo(converted):
     _, folders = converted
     demo = replay.episode_actions(folders["canonical"], 1)
     (trial,) = replay.replay_arm("panda", TASK, demo, episode_length=len(demo[0][0]) + 20)["trials"]
-    assert trial["start_tcp_gap_mm"] < 1.0, trial  # episode 0 was recorded from paired trial 0's init state
+    assert trial["start_tcp_gap_mm"] < 1.0 and trial["start_rotation_gap_deg"] < 0.1, trial  # recorded from paired trial 0's init state
     assert trial["success"] and trial["steps"] <= trial["demo_steps"] + 5, trial
     assert trial["tcp_error_mm_max"] < 30.0, trial  # one control step of lag at the demo's speed
+    assert trial["decode_pct"]["reached"] > 95.0, trial  # the Franka's IK reaches its own demo's targets
 
 
 def test_an_interrupted_conversion_leaves_no_dataset_and_resumes(demos, tmp_path, monkeypatch):
