@@ -38,10 +38,16 @@ install: $(VENV)/.installed
 demo: install
 	$(VENV)/bin/skelwam-pipeline --output-dir outputs/demo $(DEMO_ARGS)
 
+# The suite on both cores (pytest-xdist, one test file per worker at a time, one intra-op thread per
+# process: torch's two threads per worker made small models several times slower), then the
+# real-time robot tests alone, so that no other test's load makes a controller lag; each part prints
+# its 15 slowest tests.
 test: install
-	$(VENV)/bin/python -m pytest -q
+	OMP_NUM_THREADS=1 $(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --durations=15 -m "not realtime"
+	$(VENV)/bin/python -m pytest -q --durations=15 -m realtime
 
 bench: install
+	$(VENV)/bin/python benchmarks/bench_import.py
 	$(VENV)/bin/python benchmarks/bench_skeleton.py
 	$(VENV)/bin/python benchmarks/bench_decoders.py
 	$(VENV)/bin/python benchmarks/bench_policy.py

@@ -1,3 +1,5 @@
 """Entry module for LeRobot's plugin discovery: importing it registers everything lerobot-skelwam provides."""
 
-import lerobot_skelwam  # noqa: F401
+import lerobot_skelwam
+
+lerobot_skelwam.register()

@@ -3,8 +3,9 @@
     python benchmarks/bench_convert.py [--frames 40] [--image-size 224]
 
 LIBERO: one scripted Franka demonstration of cross_spatial_0 (generated here), converted with
-its native sibling: per frame four MuJoCo renders (canonical external and wrist, native external
-and wrist; software GL on this machine), FK, and video encoding. Teleoperation: a synthetic JAKA
+its native sibling in the ``libero`` and the default ``fast`` render profile: per frame four MuJoCo
+renders (canonical external and wrist, native external and wrist; software GL on this machine), FK,
+and video encoding. Teleoperation: a synthetic JAKA
 mini2 recording at the nominal 640x480 calibration (rendered here, with a clean background frame)
 through the physical pipeline. One OpenCV and one torch thread; generation time is not counted.
 """
@@ -31,10 +32,14 @@ from lerobot_skelwam.vision import SyntheticCell, load_calibration
 def bench_libero(folder: Path, image_size: int) -> None:
     record = generate(select_tasks("cross_spatial_0")[0], 1, folder / "demos", progress=False)
     frames = len(read_demo(record["file"], "demo_0"))
-    t = time.perf_counter()
-    convert_libero.convert([Path(record["file"])], folder / "libero", image_size=image_size, progress=False)
-    seconds = time.perf_counter() - t
-    print(f"LIBERO        {frames:4d} frames  {seconds:6.1f} s  {frames / seconds:5.2f} frames/s/core (with the native sibling)")
+    rates = {}
+    for profile in ("libero", "fast"):
+        t = time.perf_counter()
+        convert_libero.convert([Path(record["file"])], folder / f"libero_{profile}", image_size=image_size, progress=False, profile=profile)
+        seconds = time.perf_counter() - t
+        rates[profile] = frames / seconds
+        print(f"LIBERO ({profile:6s}) {frames:4d} frames  {seconds:6.1f} s  {rates[profile]:5.2f} frames/s/core (with the native sibling)")
+    print(f"  fast / libero = {rates['fast'] / rates['libero']:.1f}x; goal >= 8 frames/s: {rates['fast'] / 8:.2f} of it")
 
 
 def bench_teleop(folder: Path, frames: int, image_size: int) -> None:

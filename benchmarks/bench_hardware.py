@@ -8,8 +8,9 @@ deployment step's cost per control tick.
   one servo cycle and one state-stream period: ~8-16 ms on the real controller);
 - servo cycle: period of the set points the robot streams (goal 8 ms, jitter = its spread) while
   actions arrive at 30 Hz;
-- skeleton deployment per tick (JAKA mini2 / Feagine A03, 640x480 cell frames, 224 px views):
-  canonical observation (FK + physical views) and canonical action -> native target (decoder).
+- skeleton deployment per tick (JAKA mini2 / Feagine A03, 640x480 cell frames, 224 px views, one
+  OpenCV and one torch thread): canonical observation (FK + physical views) and canonical action ->
+  native target (decoder); goal >= 30 ticks/s.
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ from __future__ import annotations
 import argparse
 import time
 
+import cv2
 import numpy as np
+import torch
 
 from lerobot_skelwam.embodiments import load_embodiment
 from lerobot_skelwam.robots import JakaMini2, JakaMini2Config
@@ -27,6 +30,9 @@ from lerobot_skelwam.robots.jaka_mini2.sim_controller import JakaSimController
 from lerobot_skelwam.robots.skeleton_deployment import SKELETON_KEYS, SkeletonDeployment
 from lerobot_skelwam.vision import load_calibration
 from lerobot_skelwam.vision.synthetic_cell import SyntheticCell
+
+
+GOAL_TICKS_PER_S = 30  # the policy's action rate on the physical arms
 
 
 def _stats(ms: np.ndarray) -> str:
@@ -89,11 +95,14 @@ def deployment_timing(robot: str, ticks: int) -> None:
     cell.close()
     o, c = 1e3 * np.array(observe[1:]), 1e3 * np.array(command[1:])
     print(f"{robot:12s} observe  {_stats(o)}")
+    rate = 1e3 / (o.mean() + c.mean())
     print(f"{robot:12s} command  {_stats(c)}   tick total {o.mean() + c.mean():.1f} ms "
-          f"({1e3 / (o.mean() + c.mean()):.1f} ticks/s)")
+          f"({rate:.1f} ticks/s; goal >= {GOAL_TICKS_PER_S} on one core: {rate / GOAL_TICKS_PER_S:.2f}x)")
 
 
 def main() -> None:
+    cv2.setNumThreads(1)
+    torch.set_num_threads(1)
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=3.0, help="streaming time for the servo-cycle statistics")
     parser.add_argument("--ticks", type=int, default=20, help="control ticks per robot for the deployment step")

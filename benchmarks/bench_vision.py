@@ -1,12 +1,14 @@
 """Canonical vision speed: simulation renderer against plain native renders, and the physical
 OpenCV pipeline per frame.
 
-    python benchmarks/bench_vision.py [--frames 30]
+    python benchmarks/bench_vision.py [--frames 30] [--gl-compare]
 
-Simulation (LIBERO-Cross10 scene, UR5e, cross_spatial_0, 224x224, this machine's GL): ms per
-canonical frame pair (external + wrist, robot hidden, skeleton drawn) against ms per native pair
-(the same two cameras rendered plainly); the ratio is the figure (goal <= 1.5x). The robot mask is
-a third render, reported apart (the views do not need it).
+Simulation (LIBERO-Cross10 scene, UR5e, cross_spatial_0, 224x224, this machine's GL), in the
+``libero`` and the default ``fast`` render profile: ms per canonical frame pair (external + wrist,
+robot hidden, skeleton drawn) against ms per native pair (the same two cameras rendered plainly);
+the ratio is the figure (goal <= 1.5x), and libero / fast the profile's gain. The robot mask is a
+third render, reported apart (the views do not need it). ``--gl-compare`` reruns these figures
+under MUJOCO_GL=egl and osmesa when a GPU is present.
 
 Physical (synthetic JAKA mini2 cell, one OpenCV and one torch thread): ms per external frame
 (registration, projected mask, refinement, filling from a clean background, relock, drawing)
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import time
 
 import cv2
@@ -40,22 +43,33 @@ def _ms(fn, n: int) -> float:
     return 1e3 * (time.perf_counter() - t) / n
 
 
+def sim_figures(n: int) -> dict[str, float]:
+    """ms per native pair, canonical pair and robot mask of the UR5e scene at 224x224, per render profile."""
+    figures = {}
+    for profile in ("libero", "fast"):
+        env = LiberoCross10Env("ur5e", select_tasks("cross_spatial_0")[0], action_type="native", observation_mode="both",
+                               hard_reset=False, render_profile=profile)
+        env.reset()
+        views, data = env._ensure_views(), env.sim.data._data
+        centerline = env.centerline_world()
+        p, R = env.tcp_pose_world()
+        T_world_tcp = np.eye(4)
+        T_world_tcp[:3, :3], T_world_tcp[:3, 3] = R, p
+        figures[f"{profile} native pair ms"] = _ms(lambda: (views.render(data, AGENT_VIEW), views.render(data, WRIST_VIEW)), n)
+        figures[f"{profile} canonical pair ms"] = _ms(lambda: views.views(data, centerline, T_world_tcp, 1.0), n)
+        figures[f"{profile} robot mask ms"] = _ms(lambda: views.robot_mask(data, AGENT_VIEW), n)
+        env.close()
+    return figures
+
+
 def bench_sim(n: int) -> None:
-    env = LiberoCross10Env("ur5e", select_tasks("cross_spatial_0")[0], action_type="native", observation_mode="both", hard_reset=False)
-    env.reset()
-    views, data = env._ensure_views(), env.sim.data._data
-    centerline = env.centerline_world()
-    p, R = env.tcp_pose_world()
-    T_world_tcp = np.eye(4)
-    T_world_tcp[:3, :3], T_world_tcp[:3, 3] = R, p
-    native = _ms(lambda: (views.render(data, AGENT_VIEW), views.render(data, WRIST_VIEW)), n)
-    canonical = _ms(lambda: views.views(data, centerline, T_world_tcp, 1.0), n)
-    mask = _ms(lambda: views.robot_mask(data, AGENT_VIEW), n)
-    env.close()
+    figures = sim_figures(n)
     print("simulation, 224x224, UR5e in cross_spatial_0")
-    print(f"  native pair     {native:7.1f} ms")
-    print(f"  canonical pair  {canonical:7.1f} ms   ratio {canonical / native:.2f}x (goal <= 1.5x)")
-    print(f"  robot mask      {mask:7.1f} ms   (segmentation render, not needed by the views)")
+    for profile in ("libero", "fast"):
+        native, canonical = figures[f"{profile} native pair ms"], figures[f"{profile} canonical pair ms"]
+        print(f"  {profile:6s} native pair {native:7.1f} ms   canonical pair {canonical:7.1f} ms   ratio {canonical / native:.2f}x "
+              f"(goal <= 1.5x)   robot mask {figures[f'{profile} robot mask ms']:6.1f} ms (not needed by the views)")
+    print(f"  canonical pair: libero / fast = {figures['libero canonical pair ms'] / figures['fast canonical pair ms']:.1f}x")
 
 
 def _scaled(calibration: CellCalibration, width: int, height: int) -> CellCalibration:
@@ -105,8 +119,17 @@ def bench_physical(n: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=30)
+    parser.add_argument("--gl-compare", action="store_true", help="EGL against OSMesa for the simulation figures (GPU only)")
+    parser.add_argument("--json", action="store_true", help="print only the simulation figures, as JSON (used by --gl-compare)")
     args = parser.parse_args()
+    if args.json:
+        print(json.dumps(sim_figures(args.frames)))
+        return
     bench_sim(args.frames)
+    if args.gl_compare:
+        from gl_backends import print_backend_comparison
+
+        print_backend_comparison(__file__, ["--frames", str(args.frames)])
     bench_physical(args.frames)
 
 

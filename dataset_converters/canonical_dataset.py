@@ -24,6 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from lerobot_skelwam.dataset_metadata import write_dataset_metadata
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW
 from lerobot_skelwam.skeleton.canonical_state import STATE_DIM, STATE_NAMES
 
@@ -134,8 +135,9 @@ class AtomicDatasetWriter:
         ``resume=True`` can continue it."""
         self.dataset.finalize()
 
-    def finish(self, n_train: int, card_text: str, tags: list[str]) -> Path:
-        """Finalise, record the splits and the card, and move the dataset to ``root``."""
+    def finish(self, n_train: int, card_text: str, tags: list[str], metadata: dict | None = None) -> Path:
+        """Finalise, record the splits in ``meta/info.json``, ``metadata`` (e.g. the render profile) in
+        ``meta/skelwam.json`` and the card, and move the dataset to ``root``."""
         from lerobot.datasets.utils import create_lerobot_dataset_card
 
         self.dataset.finalize()
@@ -144,6 +146,8 @@ class AtomicDatasetWriter:
         total = info["total_episodes"]
         info["splits"] = {"train": f"0:{n_train}"} | ({"validation": f"{n_train}:{total}"} if n_train < total else {})
         info_path.write_text(json.dumps(info, indent=4))
+        if metadata:
+            write_dataset_metadata(self.partial, metadata)
         card = create_lerobot_dataset_card(tags=tags, dataset_info=None, license="apache-2.0", repo_id=self.repo_id,
                                            dataset_description=card_text)
         card.save(str(self.partial / "README.md"))

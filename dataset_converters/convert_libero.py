@@ -1,7 +1,7 @@
 """Franka LIBERO demonstrations -> a canonical-skeleton LeRobotDataset, and its native sibling.
 
     skelwam-convert-libero demos/*.hdf5 --output-dir data/libero [--repo-id local/skelwam_libero]
-        [--image-size 224] [--val-fraction 0.043] [--resume] [--push-to-hub]
+        [--image-size 224] [--val-fraction 0.043] [--render-profile fast] [--resume] [--push-to-hub]
 
 Each file's task is found from its language instruction (a LIBERO-Cross10 task; others are
 rejected). Each demo's MuJoCo states are replayed in that LIBERO scene (LIBERO's Panda; fixtures
@@ -16,7 +16,8 @@ and wrist views, and z comes from the recorded joints by FK, with the jaw comman
   axis-angle, finger joints), ``action`` (LIBERO's 7-D), for baselines trained on the same demos.
 
 Every input is checked before anything is written; validation takes the last ``val_fraction``
-of each task's demos (the paper: 20 of 467).
+of each task's demos (the paper: 20 of 467). Both datasets record the render profile of their images
+(``meta/skelwam.json`` ``render_profile``; evaluation must render with the same one).
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT
 from lerobot_skelwam.envs.cross10_tasks import Cross10Task, all_tasks, task_files
 from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env, libero_policy_image
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW, NATIVE_EXTERNAL_VIEW, NATIVE_WRIST_VIEW
+from lerobot_skelwam.dataset_metadata import RENDER_PROFILE_KEY
+from lerobot_skelwam.vision.render_profile import DEFAULT_RENDER_PROFILE, RENDER_PROFILES, render_profile
 
 from .canonical_dataset import (
     AtomicDatasetWriter,
@@ -133,10 +136,12 @@ def replay(env: LiberoCross10Env, source: SourceDemo) -> tuple[list[dict], list[
 
 def convert(paths: list[Path], output_dir: Path, repo_id: str = "local/skelwam_libero", image_size: int = 224,
             val_fraction: float = 20 / 467, resume: bool = False, progress: bool = True,
-            native_views: bool = False) -> dict[str, Path]:
+            native_views: bool = False, profile: str = DEFAULT_RENDER_PROFILE) -> dict[str, Path]:
     """Convert ``paths`` (see the module docstring); returns the canonical and native dataset folders.
     ``native_views`` also writes the native views into the canonical dataset (what the w/o-V ablation,
-    ``--policy.skeleton_views=false``, trains on: native RGB in, the same z states and actions)."""
+    ``--policy.skeleton_views=false``, trains on: native RGB in, the same z states and actions);
+    ``profile`` is the render profile of every image."""
+    render_profile(profile)  # an unknown name fails before anything is written
     demos = collect([Path(p) for p in paths])
     by_task: dict[str, list[str]] = {}
     for d in demos:
@@ -156,7 +161,8 @@ def convert(paths: list[Path], output_dir: Path, repo_id: str = "local/skelwam_l
                 task = sources[key].task
                 if task.key not in envs:
                     envs[task.key] = LiberoCross10Env(SOURCE_EMBODIMENT, task, action_type="eef", observation_mode="both",
-                                                      observation_height=image_size, observation_width=image_size, hard_reset=False)
+                                                      observation_height=image_size, observation_width=image_size, hard_reset=False,
+                                                      render_profile=profile)
                 canonical, native = replay(envs[task.key], sources[key])
                 if native_views:
                     for c, n in zip(canonical, native):
@@ -167,17 +173,18 @@ def convert(paths: list[Path], output_dir: Path, repo_id: str = "local/skelwam_l
     finally:
         for env in envs.values():
             env.close()
-    text = card_texts()
-    return {name: writer.finish(n_train, text[name], TAGS) for name, writer in writers.items()}
+    text = card_texts(profile)
+    return {name: writer.finish(n_train, text[name], TAGS, {RENDER_PROFILE_KEY: profile}) for name, writer in writers.items()}
 
 
-def card_texts() -> dict[str, str]:
+def card_texts(profile: str = DEFAULT_RENDER_PROFILE) -> dict[str, str]:
+    rendered = f"rendered by replaying each demo's MuJoCo states with lerobot-skelwam's `{profile}` render profile"
     views = ("canonical external and wrist views (robot masked out by segmentation, background from the "
-             "robot-hidden render, skeleton drawn), rendered by replaying each demo's MuJoCo states")
+             f"robot-hidden render, skeleton drawn), {rendered}")
     native = "The native sibling dataset holds LIBERO's own views, 8-D state and 7-D actions of the same episodes."
     return {
         "canonical": dataset_card_text("Franka Emika Panda (LIBERO)", "libero", views, native),
-        "native": dataset_card_text("Franka Emika Panda (LIBERO)", "libero", "native LIBERO agent-view and eye-in-hand images",
+        "native": dataset_card_text("Franka Emika Panda (LIBERO)", "libero", f"native LIBERO agent-view and eye-in-hand images, {rendered}",
                                     "This is the native sibling: `observation.state` is LIBERO's 8-D state and `action` its 7-D "
                                     "delta-EEF action; the canonical dataset holds z of the same episodes."),
     }
@@ -190,17 +197,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repo-id", default="local/skelwam_libero", help="dataset repo id (the Hub repo with --push-to-hub)")
     parser.add_argument("--image-size", type=int, default=224)
     parser.add_argument("--val-fraction", type=float, default=20 / 467)
+    parser.add_argument("--render-profile", default=DEFAULT_RENDER_PROFILE, choices=sorted(RENDER_PROFILES),
+                        help="how images are rendered: fast (default) or libero (exactly as LIBERO renders)")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted conversion")
     parser.add_argument("--native-views", action="store_true", help="also store the native views in the canonical dataset (w/o-V)")
     parser.add_argument("--push-to-hub", action="store_true", help="upload both datasets to the Hub under --repo-id")
     args = parser.parse_args(argv)
     try:
         out = convert(args.demos, args.output_dir, args.repo_id, args.image_size, args.val_fraction, args.resume,
-                      native_views=args.native_views)
+                      native_views=args.native_views, profile=args.render_profile)
     except ConversionError as err:
         parser.exit(2, f"skelwam-convert-libero: {err}\n")
     if args.push_to_hub:
-        text = card_texts()
+        text = card_texts(args.render_profile)
         push(args.repo_id, out["canonical"], text["canonical"], TAGS)
         push(f"{args.repo_id}_native", out["native"], text["native"], TAGS)
     for name, path in out.items():

@@ -10,6 +10,15 @@ ALL_EMBODIMENTS = embodiment_names()
 RIGID_EMBODIMENTS = [n for n in ALL_EMBODIMENTS if n != "feagine_a03"]
 
 
+REALTIME_TESTS = Path(__file__).parent / "robots"  # real-time controllers, streams and watchdogs
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if REALTIME_TESTS in Path(item.fspath).parents:
+            item.add_marker(pytest.mark.realtime)
+
+
 @pytest.fixture(params=ALL_EMBODIMENTS)
 def embodiment(request):
     return load_embodiment(request.param)

@@ -67,3 +67,18 @@ def test_plain_wheel_ships_robot_and_policy_configs_and_works_outside_the_source
                          capture_output=True, text=True, check=True)
     file, count, shape, stage, width = out.stdout.strip().splitlines()[-5:]
     assert file.startswith(str(site)) and count == "11" and shape == "torch.Size([25])" and stage == "B" and width == "640"
+
+
+def test_importing_the_package_loads_no_policy_or_lerobot_stack_and_the_plugin_registers_every_type():
+    light = "import sys, lerobot_skelwam; print(sorted(m for m in ('torch', 'diffusers', 'lerobot', 'mujoco') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", light], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout  # names load on first use (benchmarks/bench_import.py times it)
+    full = (
+        "import lerobot_policy_skelwam; from lerobot.configs.policies import PreTrainedConfig; from lerobot.envs.configs import EnvConfig; "
+        "from lerobot.robots.config import RobotConfig; from lerobot.teleoperators.config import TeleoperatorConfig; "
+        "print(PreTrainedConfig.get_choice_class('skelwam').__name__, EnvConfig.get_choice_class('libero_cross10').__name__, "
+        "RobotConfig.get_choice_class('jaka_mini2').__name__, RobotConfig.get_choice_class('feagine_a03').__name__, "
+        "TeleoperatorConfig.get_choice_class('jaka_mini2_drag').__name__)"
+    )
+    out = subprocess.run([sys.executable, "-c", full], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["SkelWAMConfig", "LiberoCross10EnvConfig", "JakaMini2Config", "FeagineA03Config", "JakaMini2DragConfig"]

@@ -309,6 +309,9 @@ class RigidEmbodiment(Embodiment):
         )
 
 
+_FD_STEP = 1e-6  # radians / metres: central-difference step of the PCC fit's Jacobian
+
+
 class ContinuumEmbodiment(Embodiment):
     """PCC continuum arm; FK in closed form (exact arcs), MuJoCo model discretised exactly."""
 
@@ -330,9 +333,12 @@ class ContinuumEmbodiment(Embodiment):
         default home); exact when the joints lie on the PCC manifold."""
         q = torch.as_tensor(q, dtype=torch.float64)
         x = self.home if x_guess is None else torch.as_tensor(x_guess, dtype=torch.float64).clone()
+        offsets = _FD_STEP * torch.eye(self.dof, dtype=torch.float64)
         for _ in range(iterations):
-            J = torch.func.jacrev(lambda v: sim_joint_positions(self.geometry, v))(x)
-            step = torch.linalg.lstsq(J, (q - sim_joint_positions(self.geometry, x))[:, None]).solution[:, 0]
+            # value and central-difference Jacobian in one batched evaluation (~1 ms; autograd's took 6-13)
+            values = sim_joint_positions(self.geometry, torch.cat([x[None], x + offsets, x - offsets]))
+            J = ((values[1 : 1 + self.dof] - values[1 + self.dof :]) / (2 * _FD_STEP)).T
+            step = torch.linalg.lstsq(J, (q - values[0])[:, None]).solution[:, 0]
             x = x + step
             if float(step.abs().max()) < 1e-10:
                 break

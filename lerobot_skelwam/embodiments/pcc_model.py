@@ -14,6 +14,8 @@ centerline samples are nodes by construction, so simulation and closed form agre
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 
 import mujoco
@@ -71,23 +73,30 @@ def _euler_xyz(R: torch.Tensor) -> torch.Tensor:
     return torch.stack([a, b, c], dim=-1)
 
 
+@functools.cache
+def _node_fractions(geometry: ContinuumGeometry, section: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Section ``section``'s discretisation: the bend fraction of each node's hinge and the arc
+    fraction of each link between nodes (hinges sit at link midpoints, half a link at either end)."""
+    bp = geometry.breakpoints(section)
+    deltas = [bp[j + 1] - bp[j] for j in range(len(bp) - 1)]
+    rot_fracs = [deltas[0] / 2] + [(deltas[j - 1] + deltas[j]) / 2 for j in range(1, len(deltas))] + [deltas[-1] / 2]
+    return tuple(rot_fracs), tuple(deltas)
+
+
 def sim_joint_positions(geometry: ContinuumGeometry, x: torch.Tensor) -> torch.Tensor:
     """PCC coordinates (..., 2 * sections + 1) -> positions of the discretised model's joints,
-    in the order ``build_pcc_spec`` creates them."""
+    in the order ``build_pcc_spec`` creates them: per section, each node's hinge angles (x-y-z) then
+    the following link's slide, the last node without one; then the roll."""
     out = []
     for s in range(geometry.num_sections):
+        rot_fracs, deltas = (torch.tensor(v, dtype=x.dtype, device=x.device) for v in _node_fractions(geometry, s))
         bend = x[..., 2 * s : 2 * s + 2]
-        theta = bend_angle(bend)
-        bp = geometry.breakpoints(s)
-        deltas = [bp[j + 1] - bp[j] for j in range(len(bp) - 1)]
-        rot_fracs = [deltas[0] / 2] + [(deltas[j - 1] + deltas[j]) / 2 for j in range(1, len(deltas))] + [deltas[-1] / 2]
-        for j, r in enumerate(rot_fracs):
-            R, _ = pcc_arc_transform(bend * r, 0.0)
-            out.append(_euler_xyz(R))
-            if j < len(deltas):
-                _, g = arc_shape_functions(theta * deltas[j] / 2)
-                sub_length = geometry.section_lengths[s] * deltas[j]
-                out.append((sub_length * (g - 1.0))[..., None])
+        R, _ = pcc_arc_transform(bend[..., None, :] * rot_fracs[:, None], 0.0)
+        hinges = _euler_xyz(R)  # (..., nodes, 3)
+        _, g = arc_shape_functions(bend_angle(bend)[..., None] * deltas / 2)
+        slides = (geometry.section_lengths[s] * deltas * (g - 1.0))[..., None]  # (..., links, 1)
+        links = torch.cat([hinges[..., :-1, :], slides], dim=-1).flatten(-2)
+        out += [links, hinges[..., -1, :]]
     out.append(x[..., -1:])
     return torch.cat(out, dim=-1)
 

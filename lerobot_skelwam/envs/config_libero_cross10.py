@@ -6,6 +6,10 @@
 ``robot`` and ``task`` take comma-separated lists (``task`` also ``all`` or task keys such as
 ``cross_goal_8``). ``create_envs`` returns ``{"<robot>-<group>": {task_id: VectorEnv}}``; sub-env
 i of a task runs paired trials ``trial + i``, ``trial + i + n_envs``, ...
+
+``render_profile`` (``fast`` | ``libero``, see ``lerobot_skelwam.vision.render_profile``) must be
+the one the policy's training images were rendered with: run from ``lerobot-eval --policy.path=...``,
+``create_envs`` refuses a checkpoint trained on another one.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from lerobot.processor.env_processor import LiberoProcessorStep
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 from ..skeleton.canonical_state import STATE_DIM
+from ..vision.render_profile import DEFAULT_RENDER_PROFILE, check_render_profile, render_profile
 from .cross10_tasks import select_tasks
 
 LIBERO_STATE_DIM = 8  # LeRobot's LIBERO state: eef position, axis-angle, two gripper joints
@@ -40,6 +45,7 @@ class LiberoCross10EnvConfig(EnvConfig):
     observation_height: int = 224
     observation_width: int = 224
     hard_reset: bool = True  # LIBERO's default; False restores the state without rebuilding the scene
+    render_profile: str = DEFAULT_RENDER_PROFILE  # fast | libero (exactly as LIBERO renders)
     camera_name_mapping: dict[str, str] | None = None
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
@@ -54,6 +60,7 @@ class LiberoCross10EnvConfig(EnvConfig):
             raise ValueError(f"env.observation_mode must be one of {OBSERVATION_MODES}, got {self.observation_mode!r}")
         robots = self.robots
         select_tasks(self.task)  # validates
+        render_profile(self.render_profile)  # validates
         embodiments = [load_embodiment(r) for r in robots]  # unknown names raise, listing the known ones
         if self.action_type == "native":
             dofs = {e.dof for e in embodiments}
@@ -87,11 +94,17 @@ class LiberoCross10EnvConfig(EnvConfig):
             "camera_name_mapping": self.camera_name_mapping,
             "control_freq": self.fps,
             "hard_reset": self.hard_reset,
+            "render_profile": self.render_profile,
         }
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):
+        from lerobot.configs import parser
+
         from .libero_cross10 import LiberoCross10Env
 
+        policy_path = parser.get_path_arg("policy")  # how lerobot-eval itself finds --policy.path
+        if policy_path:
+            check_render_profile(policy_path, self.render_profile)
         env_cls = gym.vector.AsyncVectorEnv if (use_async_envs and n_envs > 1) else gym.vector.SyncVectorEnv
         out: dict[str, dict[int, gym.vector.VectorEnv]] = {}
         for robot in self.robots:

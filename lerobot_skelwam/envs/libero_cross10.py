@@ -46,6 +46,8 @@ from ..skeleton.task_frame import TaskFrame
 from .cross10_tasks import Cross10Task, init_state_index, task_files
 from .libero_robots import initial_configuration, register_libero_robot
 from ..vision import SceneViews
+from ..vision.render_profile import DEFAULT_RENDER_PROFILE
+from ..vision.render_profile import render_profile as get_render_profile
 from .robosuite_models import ROOT_BODY, base_pose_in_world
 
 ACTION_TYPES = ("native", "skeleton", "eef")
@@ -89,6 +91,13 @@ def _axis_angle_matrix(v: np.ndarray) -> np.ndarray:
     return R.reshape(3, 3)
 
 
+def _robosuite_render_option() -> mujoco.MjvOption:
+    """The visibility options robosuite renders LIBERO with: visual meshes (group 1), no collision ones (group 0)."""
+    option = mujoco.MjvOption()
+    option.geomgroup[0], option.geomgroup[1] = 0, 1
+    return option
+
+
 @functools.cache
 def _osc_pose_scale() -> tuple[float, float]:
     """robosuite's OSC_POSE output scale: metres and radians per unit of LIBERO's action."""
@@ -106,6 +115,8 @@ class LiberoCross10Env(gym.Env):
         observation_mode: ``canonical``, ``native`` or ``both`` (see the module docstring).
         observation_height, observation_width: camera image size (pixels); ``cameras=False`` renders none.
         hard_reset: LIBERO rebuilds the scene on every reset (its default); False only restores the state.
+        render_profile: how images are rendered (``lerobot_skelwam.vision.render_profile``): ``fast``
+            (the default) or ``libero`` (exactly as LIBERO renders, for policies trained on its data).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -127,8 +138,10 @@ class LiberoCross10Env(gym.Env):
         control_freq: int = 20,
         decoder: str = "full",
         hard_reset: bool = True,
+        render_profile: str = DEFAULT_RENDER_PROFILE,
     ):
         super().__init__()
+        self.render_profile = get_render_profile(render_profile).name  # unknown names raise, listing the known ones
         if action_type not in ACTION_TYPES:
             raise ValueError(f"unknown action_type {action_type!r}; choose one of {ACTION_TYPES}")
         if observation_mode not in OBSERVATION_MODES:
@@ -170,11 +183,15 @@ class LiberoCross10Env(gym.Env):
     def _ensure_env(self) -> None:
         if self._env is not None:
             return
-        from libero.libero.envs import OffScreenRenderEnv
+        from libero.libero.envs.env_wrapper import ControlEnv
 
         use_libero_assets()
         key = "Panda" if self.robot == SOURCE_EMBODIMENT else register_libero_robot(self.robot)
-        env = OffScreenRenderEnv(
+        # LIBERO's OffScreenRenderEnv with robosuite's own offscreen context left out: SceneViews
+        # renders every image, and building that unused context cost ~1 s per scene build
+        env = ControlEnv(
+            has_renderer=False,
+            has_offscreen_renderer=False,
             bddl_file_name=self._bddl,
             robots=[key],
             controller="JOINT_POSITION",
@@ -217,12 +234,12 @@ class LiberoCross10Env(gym.Env):
     def _ensure_views(self) -> SceneViews:
         """The renderer of the current scene (a hard reset compiles a new model)."""
         model = self.sim.model._model
-        if self._views is None or self._views.model is not model:
+        if self._views is None or self._views.source_model is not model:
             if self._views is not None:
                 self._views.close()
             root = f"{_PREFIX}base" if self.robot == SOURCE_EMBODIMENT else f"{_PREFIX}{ROOT_BODY}"
             self._views = SceneViews(model, root, AGENT_VIEW, WRIST_VIEW, self.observation_height, self.observation_width,
-                                     option=self.sim._render_context_offscreen.vopt)
+                                     option=_robosuite_render_option(), profile=self.render_profile)
         return self._views
 
     @property

@@ -7,7 +7,8 @@ External view, per frame:
 2. the robot's projected geometry (``RobotSilhouette``) through the registered camera, dilated;
    with a clean background frame the mask is refined to the pixels inside it that differ from the
    (registered) background;
-3. background filling: the registered clean background inside the mask, else OpenCV inpainting;
+3. background filling: the registered clean background inside the mask, else OpenCV inpainting
+   (at the output resolution: it costs per masked pixel);
 4. the centerline drawn (the one drawing style), its TCP point relocked by colour
    (``TcpColourRelock``).
 Wrist view: the gripper's projected geometry in the wrist camera is inpainted and the parallel
@@ -41,6 +42,40 @@ def square_resize(image: np.ndarray, size: int) -> np.ndarray:
     y, x = (h - s) // 2, (w - s) // 2
     crop = image[y : y + s, x : x + s]
     return crop if s == size else cv2.resize(crop, (size, size), interpolation=cv2.INTER_AREA)
+
+
+def dilate(mask: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """``cv2.dilate`` of a sparse uint8 mask, computed on its bounding box grown by the kernel only."""
+    x, y, w, h = cv2.boundingRect(mask)
+    out = np.zeros_like(mask)
+    if w == 0:
+        return out
+    ry, rx = kernel.shape[0] // 2, kernel.shape[1] // 2
+    roi = (slice(max(y - ry, 0), min(y + h + ry, mask.shape[0])), slice(max(x - rx, 0), min(x + w + rx, mask.shape[1])))
+    out[roi] = cv2.dilate(mask[roi], kernel)
+    return out
+
+
+def inpaint(image: np.ndarray, mask: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """``image`` with the pixels under ``mask`` (uint8, > 0) filled by OpenCV's Telea inpainting, run
+    on the mask's bounding box resized by ``scale`` (<= 1) and scaled back: inpainting costs per
+    masked pixel, and the canonical views keep only the output resolution's detail."""
+    x, y, w, h = cv2.boundingRect(mask)
+    out = image.copy()
+    if w == 0:
+        return out
+    pad = 8
+    roi = (slice(max(y - pad, 0), min(y + h + pad, image.shape[0])), slice(max(x - pad, 0), min(x + w + pad, image.shape[1])))
+    patch, hole = np.ascontiguousarray(image[roi]), mask[roi]
+    if scale < 1.0:
+        size = (max(1, round(patch.shape[1] * scale)), max(1, round(patch.shape[0] * scale)))
+        small_hole = cv2.dilate(cv2.resize(hole, size, interpolation=cv2.INTER_NEAREST), _disc(1))
+        small = cv2.inpaint(cv2.resize(patch, size, interpolation=cv2.INTER_AREA), small_hole, 3, cv2.INPAINT_TELEA)
+        filled = cv2.resize(small, (patch.shape[1], patch.shape[0]), interpolation=cv2.INTER_LINEAR)
+    else:
+        filled = cv2.inpaint(patch, hole, 3, cv2.INPAINT_TELEA)
+    out[roi] = np.where(hole[..., None] > 0, filled, patch)
+    return out
 
 
 def _warp_points(uv: np.ndarray, H: np.ndarray) -> np.ndarray:
@@ -140,6 +175,10 @@ class PhysicalViews:
         self.registration: StaticRegistration | None = None
         self.H = np.eye(3)
 
+    def _inpaint_scale(self, frame: np.ndarray) -> float:
+        """Inpainting works at the output resolution: the square crop of ``frame`` becomes ``output_size``."""
+        return min(1.0, self.output_size / min(frame.shape[:2]))
+
     def reset(self) -> None:
         """Forget the registration and colour model (a new episode or a moved camera)."""
         self.registration, self.H = None, np.eye(3)
@@ -158,7 +197,7 @@ class PhysicalViews:
     def _robot_mask(self, frame: np.ndarray, projected: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, tuple, np.ndarray | None]:
         """Robot mask (H, W) uint8, the region of interest (slices) around it and the registered clean
         background inside that region (None without a background frame)."""
-        near = cv2.dilate(projected, self.margin)
+        near = dilate(projected, self.margin)
         x, y, w, h = cv2.boundingRect(near)
         pad = 4
         x0, y0 = max(x - pad, 0), max(y - pad, 0)
@@ -186,7 +225,7 @@ class PhysicalViews:
         x = torch.as_tensor(x, dtype=torch.float64)
         hulls = self.silhouette.pose(x, jaw)
         gray = cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY)
-        H = self._register(gray, cv2.dilate(self.silhouette.mask(camera, hulls, self.H), _disc(15)))
+        H = self._register(gray, dilate(self.silhouette.mask(camera, hulls, self.H), _disc(15)))
         projected = self.silhouette.mask(camera, hulls, H)
         uv, depth = camera.project(self.embodiment.centerline(x).numpy())
         uv = _warp_points(uv, H)
@@ -203,7 +242,7 @@ class PhysicalViews:
         if background is not None:
             filled[roi] = np.where(fill[..., None] > 0, background, frame[roi])
         else:
-            filled[roi] = cv2.inpaint(np.ascontiguousarray(frame[roi]), fill, 3, cv2.INPAINT_TELEA)
+            filled[roi] = inpaint(frame[roi], fill, self._inpaint_scale(frame))
         view = draw_centerline(filled, uv, depth)
         return PhysicalFrame(square_resize(view, self.output_size), filled, robot > 0, uv, H)
 
@@ -222,7 +261,7 @@ class PhysicalViews:
         T_base_tcp[:3, :3], T_base_tcp[:3, 3] = R.numpy(), p.numpy()
         camera = calibration.posed(T_base_tcp)
         gripper = self.silhouette.mask(camera, self.silhouette.pose(x, jaw), part="gripper")
-        filled = cv2.inpaint(frame, cv2.dilate(gripper, self.margin), 3, cv2.INPAINT_TELEA)
+        filled = inpaint(frame, dilate(gripper, self.margin), self._inpaint_scale(frame))
         jaw_points = parallel_jaw_points(jaw) @ T_base_tcp[:3, :3].T + T_base_tcp[:3, 3]
         return square_resize(draw_parallel_jaw(filled, *camera.project(jaw_points)), self.output_size)
 

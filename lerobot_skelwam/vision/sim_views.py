@@ -8,7 +8,8 @@ The robot is every geom (and site) in the kinematic tree of one root body: arm, 
 - wrist view: rendered from the canonical TCP-relative camera with the robot hidden, plus the
   perspective parallel-jaw skeleton.
 With ``canonical=False`` the same call renders the native cameras (the w/o-V ablation).
-Images are (H, W, 3) uint8 RGB, row 0 at the top (OpenCV layout).
+Images are (H, W, 3) uint8 RGB, row 0 at the top (OpenCV layout). Every render follows one
+render profile (``render_profile.py``: ``fast`` by default, ``libero`` as LIBERO renders).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 
 from .camera import PinholeCamera
 from .drawing import draw_centerline, draw_parallel_jaw, parallel_jaw_points
+from .render_profile import DEFAULT_RENDER_PROFILE, render_profile
 
 HIDDEN_GROUP = 5  # geom/site group no render option shows
 
@@ -31,10 +33,18 @@ class SceneViews:
         wrist_camera: the scene's native wrist camera (``canonical=False``); None renders the native
             wrist view from the canonical wrist pose.
         option: visibility options of the native renders (robosuite hides geom group 0, collision).
+        profile: the render profile's name (``fast``, ``libero``).
+
+    ``source_model`` is ``model``; ``model`` is the one rendered (a copy when the profile changes it).
+    Renders read poses from the ``data`` of ``source_model``.
     """
 
     def __init__(self, model: mujoco.MjModel, robot_root_body: str, external_camera: str, wrist_camera: str | None = None,
-                 height: int = 224, width: int = 224, option: mujoco.MjvOption | None = None):
+                 height: int = 224, width: int = 224, option: mujoco.MjvOption | None = None,
+                 profile: str = DEFAULT_RENDER_PROFILE):
+        self.profile = render_profile(profile)
+        self.source_model = model
+        model = self.profile.render_model(model)
         self.model, self.height, self.width = model, height, width
         self.external_camera, self.wrist_camera = external_camera, wrist_camera
         root = model.body_rootid[model.body(robot_root_body).id]
@@ -47,6 +57,7 @@ class SceneViews:
             self.option.flags[:] = option.flags
         self.option.geomgroup[HIDDEN_GROUP] = self.option.sitegroup[HIDDEN_GROUP] = 0
         self.renderer = mujoco.Renderer(model, height, width)
+        self.profile.configure(self.renderer.scene)
 
     def close(self) -> None:
         self.renderer.close()

@@ -22,10 +22,12 @@ from lerobot_skelwam.dataset_converters.canonical_dataset import ConversionError
 from lerobot_skelwam.dataset_converters.libero_hdf5 import read_demo
 from lerobot_skelwam.dataset_converters.scripted_expert import generate
 from lerobot_skelwam.embodiments import load_embodiment
+from lerobot_skelwam.envs import LiberoCross10EnvConfig
 from lerobot_skelwam.envs.cross10_tasks import select_tasks
 from lerobot_skelwam.envs.libero_cross10 import AGENT_VIEW, LiberoCross10Env
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW
 from lerobot_skelwam.vision import draw_centerline
+from lerobot_skelwam.vision.render_profile import RenderProfileMismatchError, check_render_profile, dataset_render_profile
 
 TASK, SIZE = "cross_spatial_0", 96
 REPLAY_SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "skeleton_replay.py"
@@ -107,7 +109,7 @@ def test_canonical_views_hold_no_robot_pixels(converted):
     env.close()
 
 
-def test_lerobot_train_accepts_the_canonical_dataset(converted, tmp_path):
+def test_lerobot_train_accepts_the_canonical_dataset(converted, tmp_path, monkeypatch):
     _, folders = converted
     cmd = [
         str(Path(sys.executable).with_name("lerobot-train")), f"--config_path={policy_config_path('skelwam_tiny_stage_b')}",
@@ -116,7 +118,36 @@ def test_lerobot_train_accepts_the_canonical_dataset(converted, tmp_path):
     ]
     run = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "HF_HUB_OFFLINE": "1"}, timeout=900)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-5000:]
-    assert (tmp_path / "train" / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").is_file()
+    checkpoint = tmp_path / "train" / "checkpoints" / "last" / "pretrained_model"
+    assert (checkpoint / "model.safetensors").is_file()
+    # the checkpoint carries its images' render profile, and LIBERO-Cross10 refuses to evaluate it with another
+    assert json.loads((checkpoint / "config.json").read_text())["render_profile"] == "fast"
+    check_render_profile(checkpoint, "fast")
+    # as lerobot-eval --policy.path=<checkpoint> --env.render_profile=libero calls create_envs
+    monkeypatch.setattr(sys, "argv", ["lerobot-eval", f"--policy.path={checkpoint}", "--env.render_profile=libero"])
+    with pytest.raises(RenderProfileMismatchError, match="--env.render_profile=fast"):
+        LiberoCross10EnvConfig(robot="panda", task=TASK, render_profile="libero").create_envs(1)
+
+
+def test_dataset_frame_0_is_the_envs_reset_of_its_paired_trial_in_the_same_render_profile(converted):
+    """Training and evaluation render alike: episode j's first frame against LIBERO-Cross10's reset of
+    paired trial j, both in the dataset's recorded profile (the default), differ by video coding alone."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    demos, folders = converted
+    canonical = LeRobotDataset("local/skelwam_libero", root=folders["canonical"])
+    assert all(dataset_render_profile(folders[name]) == "fast" for name in ("canonical", "native"))
+    demo = read_demo(demos, "demo_0")
+    env = LiberoCross10Env("panda", select_tasks(TASK)[0], action_type="skeleton", observation_height=SIZE,
+                           observation_width=SIZE, hard_reset=False, trial=demo.init_state_index or 0)
+    obs, _ = env.reset()
+    env.close()
+    frame = canonical[0]
+    assert np.abs(obs["skeleton_state"] - frame["observation.state"].numpy()).max() < 1e-5
+    for key in ("external", "wrist"):
+        stored = frame[f"observation.images.{key}"].permute(1, 2, 0).numpy() * 255
+        observed = obs["pixels"][key][::-1, ::-1].astype(float)  # the env hands LeRobot's processor canonical views turned
+        assert np.abs(stored - observed).mean() < 5.0, key
 
 
 def test_canonical_actions_replayed_open_loop_redo_the_demo(converted):

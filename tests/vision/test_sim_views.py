@@ -9,6 +9,8 @@ from lerobot_skelwam.envs.cross10_tasks import select_tasks
 from lerobot_skelwam.envs.libero_cross10 import AGENT_VIEW, WRIST_VIEW, LiberoCross10Env
 from lerobot_skelwam.vision import PinholeCamera, draw_centerline
 from lerobot_skelwam.vision.camera import R_MUJOCO_OPENCV, T_TCP_WRIST_CAMERA
+from lerobot_skelwam.vision.mesh_simplification import visual_only_meshes
+from lerobot_skelwam.vision.render_profile import RENDER_PROFILES
 
 TASK = "cross_spatial_0"
 
@@ -21,9 +23,28 @@ def _env(robot, **kw):
 
 @pytest.fixture(scope="module")
 def ur5e():
-    env = _env("ur5e")
+    """Rendered exactly as LIBERO renders (the ``libero`` profile), to compare with robosuite's own renders."""
+    env = _env("ur5e", render_profile="libero")
     yield env
     env.close()
+
+
+@pytest.fixture(scope="module")
+def ur5e_fast():
+    env = _env("ur5e")  # the default profile
+    yield env
+    env.close()
+
+
+def _robosuite_context(env):
+    """robosuite's own offscreen render context (the env does not build it), as robosuite sets it up for LIBERO."""
+    from robosuite.utils.binding_utils import MjRenderContextOffscreen
+
+    if env.sim._render_context_offscreen is None:
+        MjRenderContextOffscreen(env.sim, device_id=-1)
+        env.sim._render_context_offscreen.vopt.geomgroup[0], env.sim._render_context_offscreen.vopt.geomgroup[1] = 0, 1
+    env.sim._render_context_offscreen.gl_ctx.make_current()
+    return env.sim._render_context_offscreen
 
 
 def _T_world_tcp(env) -> np.ndarray:
@@ -43,8 +64,7 @@ def _camera_in_tcp(env) -> np.ndarray:
 def _robosuite_robot_segmentation(env, camera: str) -> np.ndarray:
     """robosuite's own segmentation pass (its render context, its robot/mount/gripper instances); the
     pixel decoding is done here in int64 (robosuite 1.4's uint8 arithmetic overflows under NumPy 2)."""
-    sim, context = env.sim, env.sim._render_context_offscreen
-    context.gl_ctx.make_current()
+    sim, context = env.sim, _robosuite_context(env)
     h, w = env.observation_height, env.observation_width
     context.render(w, h, camera_id=sim.model.camera_name2id(camera), segmentation=True)
     rgb = np.empty((h, w, 3), np.uint8)
@@ -104,7 +124,7 @@ def test_observed_layouts_native_as_robosuite_renders_canonical_turned(ur5e):
     turned by 180 degrees, so that LeRobot's LIBERO processor hands them to the policy upright."""
     obs = ur5e._observation()["pixels"]
     upright = ur5e.images()
-    ur5e.sim._render_context_offscreen.gl_ctx.make_current()
+    _robosuite_context(ur5e)
     for camera, key in ur5e.camera_name_mapping.items():
         theirs = ur5e.sim.render(camera_name=camera.removesuffix("_image"), width=224, height=224)
         assert np.abs(obs[key].astype(int) - theirs.astype(int)).max() <= 1, key
@@ -128,12 +148,16 @@ def test_drawn_skeleton_lands_within_a_pixel_of_mujocos_projection(ur5e):
         assert np.abs(external[v, u].astype(int) - (255, 255, 255)).max() < 60 or external[v, u, 0] > 200
 
 
-def test_mask_matches_robosuites_segmentation_and_no_robot_pixel_survives(ur5e):
+@pytest.mark.parametrize(("profile", "min_iou"), [("libero", 0.98), ("fast", 0.96)])
+def test_mask_matches_robosuites_segmentation_and_no_robot_pixel_survives(profile, min_iou, request):
+    """robosuite segments its full meshes: the same geometry under ``libero``, simplified silhouettes
+    (a pixel off along the edges) under ``fast``, whose own renders the mask must still clear."""
+    ur5e = request.getfixturevalue("ur5e" if profile == "libero" else "ur5e_fast")
     views, data = ur5e._ensure_views(), ur5e.sim.data._data
     mine = views.robot_mask(data, AGENT_VIEW)
     theirs = _robosuite_robot_segmentation(ur5e, AGENT_VIEW)
     iou = (mine & theirs).sum() / (mine | theirs).sum()
-    assert mine.sum() > 1000 and iou >= 0.98, iou
+    assert mine.sum() > 1000 and iou >= min_iou, iou
 
     images = ur5e.images()
     hidden = views.render(data, AGENT_VIEW, hide_robot=True).astype(int)
@@ -146,9 +170,9 @@ def test_mask_matches_robosuites_segmentation_and_no_robot_pixel_survives(ur5e):
 
 
 @pytest.mark.slow
-def test_two_arms_at_the_same_tcp_pose_give_the_same_canonical_views(ur5e):
+def test_two_arms_at_the_same_tcp_pose_give_the_same_canonical_views(ur5e_fast):
     """UR5e and Kinova Gen3 start at the Panda's TCP pose in the same scene and paired trial."""
-    other = _env("kinova_gen3")
+    ur5e, other = ur5e_fast, _env("kinova_gen3")
     try:
         T_a, T_b = _T_world_tcp(ur5e), _T_world_tcp(other)
         assert np.linalg.norm(T_a[:3, 3] - T_b[:3, 3]) < 1e-3 and np.abs(T_a[:3, :3] - T_b[:3, :3]).max() < 1e-2
@@ -188,3 +212,27 @@ def test_render_is_the_observed_external_view_and_follows_the_state(ur5e, monkey
     assert np.array_equal(after, obs["pixels"]["external"][::-1, ::-1]) and not np.array_equal(after, before)
     ur5e._shown = None
     assert np.array_equal(ur5e.render(), after)
+
+
+def test_fast_profile_renders_the_scene_within_grey_levels_of_libero_from_fewer_triangles(ur5e, ur5e_fast):
+    """The default ``fast`` profile: the same state drawn from simplified meshes and smaller textures,
+    without reflections or MSAA, stays within a few grey levels of LIBERO's own rendering, while the
+    simulated model (physics, collision meshes) is left exactly as it was."""
+    for env in (ur5e, ur5e_fast):  # the same paired trial's scene
+        env.trial = 0
+        env.reset()
+    fast, libero = ur5e_fast.images(), ur5e.images()
+    for key in fast:
+        diff = np.abs(fast[key].astype(int) - libero[key].astype(int))
+        assert diff.mean() < 5.0 and np.mean(diff.max(-1) > 60) < 0.03, (key, diff.mean())
+    rendered, simulated = ur5e_fast._ensure_views().model, ur5e_fast.sim.model._model
+    visual = visual_only_meshes(simulated)  # the drawn ones (collision meshes sit in the hidden group 0)
+    assert simulated.mesh_facenum[visual].sum() > 4 * rendered.mesh_facenum[visual].sum()
+    budget = RENDER_PROFILES["fast"].max_mesh_triangles
+    over = visual[simulated.mesh_facenum[visual] > budget]
+    # a few meshes stop short of the budget (their borders and seams are kept), none grows
+    assert np.median(rendered.mesh_facenum[over]) <= budget and (rendered.mesh_facenum <= simulated.mesh_facenum).all()
+    assert rendered.vis.quality.offsamples == 0 and simulated.vis.quality.offsamples > 0
+    colliding = np.setdiff1d(np.arange(simulated.nmesh), visual)
+    assert np.array_equal(rendered.mesh_facenum[colliding], simulated.mesh_facenum[colliding])
+    assert np.array_equal(simulated.mesh_facenum, ur5e.sim.model._model.mesh_facenum)  # the sim model is untouched

@@ -51,6 +51,9 @@ class SkelWAMConfig(FastWAMConfig):
             ``pretrained_path`` (LeRobot's path), never by default.
         local_vae_base_dim / local_text_layers / local_components_seed: size and seed of the local
             frozen components (the seed makes them identical on every construction).
+        render_profile: the render profile of the training images, taken from the dataset's
+            ``meta/skelwam.json`` at training (None: not recorded); LIBERO-Cross10 refuses to evaluate
+            the checkpoint with another one.
     """
 
     action_dim: int = STATE_DIM
@@ -73,6 +76,7 @@ class SkelWAMConfig(FastWAMConfig):
     local_vae_base_dim: int = 16
     local_text_layers: int = 2
     local_components_seed: int = 0
+    render_profile: str | None = None
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {

@@ -21,6 +21,7 @@ from lerobot.policies.fastwam.wan.components import load_wan_video_dit, resolve_
 from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 
+from ...dataset_metadata import RENDER_PROFILE_KEY, read_dataset_metadata
 from ...skeleton import JAW, STATE_DIM, SkeletonNormalizer
 from .configuration_skelwam import SkelWAMConfig
 from .frozen_components import build_frozen_components
@@ -229,6 +230,18 @@ class SkelWAMModel(FastWAM):
         return x
 
 
+def _record_render_profile(config: SkelWAMConfig, dataset_meta: Any) -> None:
+    """Keep the training dataset's render profile (``meta/skelwam.json``) in the config, so the checkpoint carries it."""
+    root = getattr(dataset_meta, "root", None)
+    profile = read_dataset_metadata(root).get(RENDER_PROFILE_KEY) if root is not None else None
+    if profile is None:
+        return
+    if config.render_profile is not None and config.render_profile != profile:
+        raise ValueError(f"this SkelWAM was trained on images of render profile {config.render_profile!r}; "
+                         f"the dataset's are {profile!r}")
+    config.render_profile = profile
+
+
 class SkelWAMPolicy(FastWAMPolicy):
     """LeRobot policy ``skelwam``: canonical views + language + 25-D state -> 32 future canonical states.
 
@@ -240,6 +253,7 @@ class SkelWAMPolicy(FastWAMPolicy):
     name = "skelwam"
 
     def __init__(self, config: SkelWAMConfig, dataset_stats: dict[str, dict[str, Tensor]] | None = None, **kwargs: Any):
+        _record_render_profile(config, kwargs.get("dataset_meta"))
         super().__init__(config, dataset_stats, **kwargs)
         with torch.device("cpu"):  # also under a meta-device context (sizing the full model)
             normalizer = skeleton_normalizer_from_stats(dataset_stats)

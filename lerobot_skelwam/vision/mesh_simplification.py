@@ -1,0 +1,131 @@
+"""Cheaper visual meshes for rendering: quadric edge-collapse simplification (``fast-simplification``)
+of a compiled model's visual-only meshes, written back into that model's mesh arrays.
+
+Software GL (OSMesa / llvmpipe) pays per triangle, so a LIBERO scene (~280k visible triangles) costs
+about the same at 64 px as at 224 px. Only meshes that no colliding geom uses are touched, and only
+in the model handed in: pass a copy (``copy.copy(model)``) to keep the simulated one as it was.
+Vertices stay in the mesh frame (metres); normals are recomputed per face corner with a crease angle,
+texture seams are kept as borders.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import mujoco
+import numpy as np
+
+CREASE_DEGREES = 60.0  # corners of faces turned further apart than this keep separate normals
+_WELD_DECIMALS = 7  # vertices closer than 1e-7 (mesh units) are one vertex before simplifying
+
+
+_SIMPLIFIED: dict[tuple[bytes, int], tuple] = {}  # mesh content digest, budget -> simplify_mesh's result
+
+
+def simplify_mesh(V: np.ndarray, F: np.ndarray, max_triangles: int, T: np.ndarray | None = None, TF: np.ndarray | None = None):
+    """Simplify one triangle mesh to ``max_triangles`` faces, or as close as its borders allow.
+
+    Args:
+        V (n, 3) vertices, F (m, 3) faces; T (k, 2) texture coordinates with faces TF (m, 3), or None.
+        A textured mesh is welded per (position, texture coordinate), so its texture seams are borders
+        that the simplification keeps; each new vertex takes the mean texture coordinate of the
+        vertices collapsed into it.
+
+    Returns:
+        (P (n', 3), faces (m', 3), normals (r, 3), normal faces (m', 3), uv (s, 2) or None, uv faces (m', 3) or None).
+    """
+    import fast_simplification
+
+    corners = V[F].reshape(-1, 3) if T is None else np.concatenate([V[F].reshape(-1, 3), T[TF].reshape(-1, 2)], axis=1)
+    welded, inverse = np.unique(np.round(corners, _WELD_DECIMALS), axis=0, return_inverse=True)
+    Fw = inverse.reshape(F.shape)
+    X = welded[:, :3]
+    doubled_area = np.linalg.norm(np.cross(X[Fw[:, 1]] - X[Fw[:, 0]], X[Fw[:, 2]] - X[Fw[:, 0]]), axis=1)
+    Fw = Fw[doubled_area > 1e-12 * max(float(np.ptp(X, axis=0).max()), 1e-9) ** 2]  # degenerate faces draw nothing
+    if T is None:
+        P, Fs = fast_simplification.simplify(welded, Fw, target_count=max_triangles, agg=7.0)
+        Fs = Fs.astype(np.int32)
+        return (P.astype(np.float32), Fs, *_corner_normals(P, Fs), None, None)
+    P, Fs, collapses = fast_simplification.simplify(welded[:, :3], Fw, target_count=max_triangles, agg=7.0,
+                                                    preserve_border=True, return_collapses=True)
+    Fs = Fs.astype(np.int32)
+    normals, normal_faces = _corner_normals(P, Fs)
+    _, _, mapping = fast_simplification.replay_simplification(welded[:, :3], Fw, collapses)
+    used = mapping >= 0  # vertices of no face map nowhere
+    count = np.maximum(np.bincount(mapping[used], minlength=len(P)), 1)
+    uv = np.stack([np.bincount(mapping[used], welded[used, 3 + k], minlength=len(P)) / count for k in range(2)], axis=1)
+    return P.astype(np.float32), Fs, normals, normal_faces, uv.astype(np.float32), Fs
+
+
+def _dedupe(rows: np.ndarray, face_shape) -> tuple[np.ndarray, np.ndarray]:
+    unique, inverse = np.unique(rows.astype(np.float32), axis=0, return_inverse=True)
+    return unique, inverse.reshape(face_shape).astype(np.int32)
+
+
+def _corner_normals(P: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per face corner: the area-weighted mean normal of the faces at its vertex that turn at most
+    ``CREASE_DEGREES`` from its own face (smooth surfaces stay smooth, edges stay sharp)."""
+    weighted = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    unit = weighted / np.maximum(np.linalg.norm(weighted, axis=1, keepdims=True), 1e-30)
+    corner_vertex, corner_face = F.reshape(-1), np.repeat(np.arange(len(F)), 3)
+    order = np.argsort(corner_vertex, kind="stable")
+    counts = np.bincount(corner_vertex, minlength=len(P))
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    degree = counts[corner_vertex]
+    pair_corner = np.repeat(np.arange(len(corner_vertex)), degree)
+    offsets = np.arange(len(pair_corner)) - np.repeat(np.cumsum(degree) - degree, degree)
+    pair_face = corner_face[order][starts[corner_vertex][pair_corner] + offsets]
+    keep = np.einsum("ij,ij->i", unit[pair_face], unit[corner_face[pair_corner]]) >= np.cos(np.radians(CREASE_DEGREES))
+    normals = np.zeros((len(corner_vertex), 3))
+    for axis in range(3):
+        normals[:, axis] = np.bincount(pair_corner[keep], weighted[pair_face[keep], axis], minlength=len(corner_vertex))
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)
+    return _dedupe(normals, F.shape)
+
+
+def visual_only_meshes(model: mujoco.MjModel) -> np.ndarray:
+    """Indices of meshes drawn only by geoms that collide with nothing (contype = conaffinity = 0)."""
+    is_mesh = model.geom_type == mujoco.mjtGeom.mjGEOM_MESH
+    used = np.unique(model.geom_dataid[is_mesh])
+    colliding = np.unique(model.geom_dataid[is_mesh & ((model.geom_contype | model.geom_conaffinity) != 0)])
+    return np.setdiff1d(used, colliding)
+
+
+def simplify_visual_meshes(model: mujoco.MjModel, max_triangles: int) -> int:
+    """Simplify, in place, every visual-only mesh of ``model`` with more than ``max_triangles`` faces
+    (to that many, or as close as the mesh's borders and texture seams allow).
+    A mesh whose simplified arrays would not fit its slots in the model is left as it is. Results are
+    cached per mesh content, so a rebuilt scene (LIBERO's hard reset) pays once. Returns the number of
+    triangles removed."""
+    removed = 0
+    for i in visual_only_meshes(model):
+        nf = int(model.mesh_facenum[i])
+        if nf <= max_triangles:
+            continue
+        fa, va, na = model.mesh_faceadr[i], model.mesh_vertadr[i], model.mesh_normaladr[i]
+        ta, nt = model.mesh_texcoordadr[i], int(model.mesh_texcoordnum[i])
+        verts = model.mesh_vert[va : va + model.mesh_vertnum[i]]
+        faces = model.mesh_face[fa : fa + nf]
+        textured = ta >= 0 and nt > 0
+        uv = model.mesh_texcoord[ta : ta + nt] if textured else None
+        uv_faces = model.mesh_facetexcoord[fa : fa + nf] if textured else None
+        parts = [verts, faces] + ([uv, uv_faces] if textured else [])
+        key = (hashlib.blake2b(b"".join(a.tobytes() for a in parts)).digest(), max_triangles)
+        if key not in _SIMPLIFIED:
+            _SIMPLIFIED[key] = simplify_mesh(verts.astype(np.float64), faces, max_triangles, uv, uv_faces)
+        P, Fs, N, NF, UV, UVF = _SIMPLIFIED[key]
+        fits = len(P) <= model.mesh_vertnum[i] and len(N) <= model.mesh_normalnum[i] and len(Fs) < nf
+        if textured:
+            fits = fits and len(UV) <= nt
+        if not fits:
+            continue
+        k = len(Fs)
+        model.mesh_vert[va : va + len(P)], model.mesh_vertnum[i] = P, len(P)
+        model.mesh_face[fa : fa + k], model.mesh_facenum[i] = Fs, k
+        model.mesh_normal[na : na + len(N)], model.mesh_normalnum[i] = N, len(N)
+        model.mesh_facenormal[fa : fa + k] = NF
+        if textured:
+            model.mesh_texcoord[ta : ta + len(UV)], model.mesh_texcoordnum[i] = UV, len(UV)
+            model.mesh_facetexcoord[fa : fa + k] = UVF
+        removed += nf - k
+    return removed

@@ -1,0 +1,73 @@
+"""Visual-mesh simplification of a compiled model (the ``fast`` render profile's meshes): a textured
+UV sphere keeps its shape, outward normals and texture parametrisation; colliding meshes and the
+simulated model are left alone."""
+
+import copy
+
+import mujoco
+import numpy as np
+
+from lerobot_skelwam.vision.mesh_simplification import simplify_visual_meshes, visual_only_meshes
+
+
+def _uv_sphere(n_lat: int = 40, n_lon: int = 80):
+    """Unit sphere, unwelded (three own vertices per face, as MuJoCo stores OBJ meshes), texture
+    coordinates (longitude / 2 pi, latitude / pi) with a seam at longitude 0."""
+    lat, lon = np.linspace(0, np.pi, n_lat + 1), np.linspace(0, 2 * np.pi, n_lon + 1)
+    grid = np.stack(np.meshgrid(lat, lon, indexing="ij"), -1)
+    xyz = np.stack([np.sin(grid[..., 0]) * np.cos(grid[..., 1]), np.sin(grid[..., 0]) * np.sin(grid[..., 1]), np.cos(grid[..., 0])], -1)
+    uv = np.stack([grid[..., 1] / (2 * np.pi), grid[..., 0] / np.pi], -1)
+    i, j = np.meshgrid(np.arange(n_lat), np.arange(n_lon), indexing="ij")
+    quads = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)]
+    tris = [quads[0], quads[1], quads[2], quads[0], quads[2], quads[3]]
+    corners = np.stack([np.stack(t, -1) for t in tris], 2).reshape(-1, 2)  # (faces * 3, 2) grid indices
+    return xyz[corners[:, 0], corners[:, 1]], uv[corners[:, 0], corners[:, 1]]
+
+
+def _model() -> mujoco.MjModel:
+    verts, uv = _uv_sphere()
+    spec = mujoco.MjSpec()
+    for name in ("visual", "collision"):
+        spec.add_mesh(name=name, uservert=verts.reshape(-1).tolist(), usertexcoord=uv.reshape(-1).tolist(),
+                      userface=np.arange(len(verts)).tolist(), userfacetexcoord=np.arange(len(verts)).tolist())
+    body = spec.worldbody.add_body(name="ball")
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="visual", contype=0, conaffinity=0, group=1)
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="collision", group=0)
+    return spec.compile()
+
+
+def test_textured_sphere_keeps_shape_normals_and_texture_coordinates_and_collision_meshes_are_untouched():
+    simulated = _model()
+    model = copy.copy(simulated)
+    visual, collision = model.mesh("visual").id, model.mesh("collision").id
+    assert list(visual_only_meshes(model)) == [visual]
+    before = int(model.mesh_facenum[visual])
+    removed = simplify_visual_meshes(model, max_triangles=800)
+    after = int(model.mesh_facenum[visual])
+    assert removed == before - after and after <= 1200 and before >= 6000  # the seam is kept, so it may stay a little above
+
+    fa, va = model.mesh_faceadr[visual], model.mesh_vertadr[visual]
+    faces = model.mesh_face[fa : fa + after]
+    # MuJoCo centres meshes on their volume: the sphere's centre is the mesh origin
+    p = model.mesh_vert[va : va + model.mesh_vertnum[visual]].astype(np.float64)
+    assert np.abs(np.linalg.norm(p, axis=1) - 1).max() < 0.03  # the vertices stay on the sphere
+
+    na = model.mesh_normaladr[visual]
+    normals = model.mesh_normal[na : na + model.mesh_normalnum[visual]][model.mesh_facenormal[fa : fa + after]]
+    corners = p[faces]
+    radial = corners / np.linalg.norm(corners, axis=-1, keepdims=True)
+    assert np.einsum("fcd,fcd->fc", normals, radial).min() > 0.95  # smooth, outward normals
+
+    ta = model.mesh_texcoordadr[visual]
+    uv = model.mesh_texcoord[ta : ta + model.mesh_texcoordnum[visual]][model.mesh_facetexcoord[fa : fa + after]]
+    latitude = np.arccos(np.clip(radial[..., 2], -1, 1)) / np.pi
+    assert np.abs(uv[..., 1] - latitude).max() < 0.02  # the texture parametrisation follows the surface
+    longitude = np.mod(np.arctan2(radial[..., 1], radial[..., 0]), 2 * np.pi) / (2 * np.pi)
+    off_seam = (np.abs(radial[..., 1]) > 0.05).all(-1) | (radial[..., 0] < 0).all(-1)
+    assert np.abs(uv[..., 0] - longitude)[off_seam].max() < 0.02
+    assert np.abs(uv[..., 0].max(-1) - uv[..., 0].min(-1)).max() < 0.2  # no face spans the seam
+
+    assert model.mesh_facenum[collision] == simulated.mesh_facenum[collision] == before
+    assert np.array_equal(model.mesh_vert[model.mesh_vertadr[collision] :][: model.mesh_vertnum[collision]],
+                          simulated.mesh_vert[simulated.mesh_vertadr[collision] :][: simulated.mesh_vertnum[collision]])
+    assert simulated.mesh_facenum[visual] == before  # the copy was changed, not the simulated model
