@@ -17,6 +17,10 @@ export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 ifneq ($(wildcard $(SHARED)/assets/menagerie),)
 export MENAGERIE_ROOT ?= $(abspath $(SHARED)/assets/menagerie)
 endif
+# hf-libero reads its paths from LIBERO_CONFIG_PATH/config.yaml (default ~/.libero, written by the first
+# venv that imports it, so it can point at another, even a deleted, venv): this venv keeps its own,
+# written at install time (importing libero off a terminal writes the package's default paths).
+export LIBERO_CONFIG_PATH ?= $(abspath $(VENV))/libero_config
 ifneq ($(wildcard $(SHARED)/assets/reference),)
 export SKELWAM_REFERENCE_ASSETS ?= $(abspath $(SHARED)/assets/reference)
 endif
@@ -31,6 +35,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
 	$(VENV)/bin/pip install -q -e ".[test]"
+	$(VENV)/bin/python -c "import libero.libero" </dev/null >/dev/null
 	touch $@
 
 install: $(VENV)/.installed
