@@ -88,6 +88,20 @@ def libero_assets_dir() -> Path | None:
     return None
 
 
+def check_libero_config() -> None:
+    """Fail with one clear message when hf-libero's config (``LIBERO_CONFIG_PATH``, default ``~/.libero``)
+    points at folders that do not exist: it is written once, by whichever environment imports libero
+    first, and outlives that environment."""
+    import libero.libero as libero_pkg
+
+    missing = [key for key in ("bddl_files", "init_states") if not Path(libero_pkg.get_libero_path(key)).is_dir()]
+    if missing:
+        raise AssetNotFoundError(
+            f"hf-libero's config {libero_pkg.config_file} points at {', '.join(f'{k}={libero_pkg.get_libero_path(k)}' for k in missing)}, "
+            "which does not exist (it was written by another Python environment). Delete that file, or point "
+            "LIBERO_CONFIG_PATH at an empty folder (the Makefile uses .venv/libero_config), and libero writes a new one.")
+
+
 def use_libero_assets() -> None:
     """Make hf-libero read its assets from ``libero_assets_dir()`` (when set) instead of the Hub,
     and fail with one clear message when neither is available."""

@@ -14,6 +14,8 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
+from .._assets import check_libero_config
+
 SUITE_GROUPS = {
     "cross_spatial": ("libero_spatial", (0, 2, 3)),
     "cross_object": ("libero_object", (0, 2, 3)),
@@ -83,6 +85,7 @@ def task_files(task: Cross10Task) -> TaskFiles:
     from libero.libero import benchmark, get_libero_path
     from lerobot.envs.libero import get_task_init_states
 
+    check_libero_config()
     suite = benchmark.get_benchmark_dict()[task.suite]()
     info = suite.get_task(task.task_id)
     bddl = os.path.join(get_libero_path("bddl_files"), info.problem_folder, info.bddl_file)

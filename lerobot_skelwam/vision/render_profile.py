@@ -1,7 +1,7 @@
 """Render profiles: how every simulated camera image of the project is drawn.
 
 - ``fast`` (the default): no reflections, no multisample anti-aliasing, visual meshes simplified
-  to at most ``max_mesh_triangles`` faces each, 2-D and cube textures downsampled to at most
+  to about ``max_mesh_triangles`` faces each (as far as their borders and texture seams allow), 2-D and cube textures downsampled to at most
   ``max_texture_size`` pixels a side. Software GL (OSMesa) pays per triangle, so a render of a LIBERO
   scene costs about a tenth, at about 3 grey levels of mean change; the smaller textures make a new
   renderer (every LIBERO hard reset builds one) about 3x cheaper to set up.
@@ -39,7 +39,7 @@ class RenderProfile:
     """Args:
         reflections: MuJoCo's reflection pass (``mjRND_REFLECTION``).
         multisamples: offscreen MSAA samples; None keeps the model's own (MuJoCo's default, 4).
-        max_mesh_triangles: visual meshes with more faces are simplified to this many; None keeps them.
+        max_mesh_triangles: visual meshes with more faces are simplified to about this many; None keeps them.
         max_texture_size: textures larger than this (pixels, either side) are downsampled; None keeps them.
     """
 
@@ -76,12 +76,13 @@ def downsample_textures(model: mujoco.MjModel, max_size: int) -> None:
     for i in np.flatnonzero(np.isin(model.tex_type, [int(k) for k in kinds])):
         w, h, c = int(model.tex_width[i]), int(model.tex_height[i]), int(model.tex_nchannel[i])
         cube = model.tex_type[i] == mujoco.mjtTexture.mjTEXTURE_CUBE
-        if max(w, h) <= max_size or (cube and h % w):
+        side = w if cube else max(w, h)
+        if side <= max_size or (cube and h % w):
             continue
         adr = model.tex_adr[i]
         image = model.tex_data[adr : adr + w * h * c].reshape(h, w, c)
         faces = np.split(image, h // w) if cube else [image]
-        scale = max_size / (w if cube else max(w, h))
+        scale = max_size / side
         size = (max(1, round(w * scale)), max(1, round(faces[0].shape[0] * scale)))
         small = np.concatenate([cv2.resize(f, size, interpolation=cv2.INTER_AREA).reshape(size[1], size[0], c) for f in faces])
         model.tex_data[adr : adr + small.size] = small.reshape(-1)

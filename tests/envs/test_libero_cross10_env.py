@@ -1,5 +1,9 @@
 """LIBERO-Cross10 env in real LIBERO scenes (MuJoCo, robosuite, hf-libero; assets from PyPI)."""
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -145,3 +149,14 @@ def test_skeleton_states_hold_and_move_the_tcp_through_the_decoder():
         assert np.abs(obs["agent_pos"][15:18] - z_up[15:18]).max() < 5e-3  # measured TCP fed back
     finally:
         env.close()
+
+
+def test_a_libero_config_left_by_another_environment_is_named_with_the_fix(tmp_path):
+    """hf-libero's config.yaml outlives the environment that wrote it; a stale one is refused by name."""
+    (tmp_path / "config.yaml").write_text("".join(f"{k}: {tmp_path / 'gone' / k}\n" for k in
+                                                  ("benchmark_root", "bddl_files", "init_states", "datasets", "assets")))
+    code = ("from lerobot_skelwam.envs.cross10_tasks import select_tasks, task_files; "
+            "task_files(select_tasks('cross_spatial_0')[0])")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "LIBERO_CONFIG_PATH": str(tmp_path)})
+    assert run.returncode != 0
+    assert "AssetNotFoundError" in run.stderr and str(tmp_path / "config.yaml") in run.stderr and "LIBERO_CONFIG_PATH" in run.stderr
