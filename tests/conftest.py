@@ -1,4 +1,6 @@
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -11,6 +13,22 @@ RIGID_EMBODIMENTS = [n for n in ALL_EMBODIMENTS if n != "feagine_a03"]
 
 
 REALTIME_TESTS = Path(__file__).parent / "robots"  # real-time controllers, streams and watchdogs
+
+
+def pytest_addoption(parser):
+    parser.addoption("--cpu-load", type=int, default=0, metavar="N",
+                     help="run the session beside N busy-loop processes (proves real-time tests do not depend on load)")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def cpu_load(request):
+    """``--cpu-load N``: N processes spinning at this process's priority for the whole session."""
+    n = request.config.getoption("--cpu-load")
+    spinners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    yield n
+    for proc in spinners:
+        proc.kill()
+        proc.wait()
 
 
 def pytest_collection_modifyitems(config, items):

@@ -122,6 +122,19 @@ class ServoStreamer:
                 raise self.error
             raise RobotFault(f"motion stopped: {self.error}") from self.error
 
+    def finish(self, timeout_s: float) -> bool:
+        """Wait, at most ``timeout_s``, until the streamed set point has reached the last target (the
+        arm ends where it was last sent, however late its cycles ran), then one more cycle for the
+        controller to apply it. False when the stream is stopped or tripped, or the time runs out."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not self.tripped and self.error is None and self._thread.is_alive():
+            with self._lock:
+                reached = np.allclose(self._point, np.clip(self._goal, self.limits.lower, self.limits.upper), rtol=0.0, atol=1e-12)
+            time.sleep(self.backend.cycle_s)
+            if reached:
+                return True
+        return False
+
     def stop(self) -> None:
         self._stop.set()
         if self._thread.is_alive():

@@ -27,6 +27,7 @@ from .skeleton_deployment import SKELETON_KEYS, SkeletonDeployment, skeleton_obs
 
 logger = logging.getLogger(__name__)
 JAW_KEY = "jaw.pos"
+FINISH_TIMEOUT_S = 1.0  # disconnect waits at most this long for the last action's motion to be streamed
 
 
 def native_feature_keys(joint_names) -> tuple[str, ...]:
@@ -136,6 +137,7 @@ class ServoArmRobot(Robot):
         backend, self.backend = self.backend, None
         logger.info("%s: %s", self, ", ".join(f"{k}={v}" for k, v in sorted(self.stats.items())) or "no actions")
         if self.streamer is not None:
+            self.streamer.finish(FINISH_TIMEOUT_S)  # the last action's segment, already within the limits
             self.streamer.stop()
         for cam in self.cameras.values():  # before the backend, which may be what serves them
             if cam.is_connected:

@@ -1,4 +1,5 @@
-"""Helpers of the robot tests: the simulated JAKA controller as a separate process, LeRobot CLI runs."""
+"""Helpers of the robot tests: the simulated JAKA controller as a separate process, LeRobot CLI runs,
+and waiting for a condition instead of sampling at a fixed moment (so a loaded machine only takes longer)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -39,3 +41,15 @@ def run_cli(name: str, *args: str, timeout: int = 600) -> subprocess.CompletedPr
     result = subprocess.run([str(BIN / name), *args], capture_output=True, text=True, env=env, timeout=timeout)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-6000:]
     return result
+
+
+def wait_until(condition, timeout_s: float = 10.0, poll_s: float = 0.01, what: str = "the condition"):
+    """Poll ``condition()`` until it returns something truthy (returned), for at most ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{what} did not hold within {timeout_s} s")
+        time.sleep(poll_s)

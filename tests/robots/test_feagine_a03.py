@@ -11,6 +11,8 @@ import pytest
 from lerobot_skelwam.robots import FeagineA03, FeagineA03Config
 from lerobot_skelwam.robots.backend import ArmBackend
 
+from .sim_processes import wait_until
+
 
 def test_bend_angles_roll_and_jaw_tracked_within_limits():
     robot = FeagineA03(FeagineA03Config(max_joint_step_rad=0.05, watchdog_timeout_s=5.0))
@@ -26,7 +28,9 @@ def test_bend_angles_roll_and_jaw_tracked_within_limits():
             applied = robot.send_action({**dict(zip(robot.joint_keys, goal)), "jaw.pos": -1.0})
             sent.append([applied[k] for k in robot.joint_keys])
             time.sleep(0.03)
-        time.sleep(1.0)
+        last = np.array([applied[k] for k in robot.joint_keys])
+        # the measured coordinates settle on the last target (however slowly a loaded machine streams them)
+        wait_until(lambda: np.abs(robot.backend.read().x - last).max() < 1e-6, what="settling on the last target")
         obs = robot.get_observation()
         measured = np.array([obs[k] for k in robot.joint_keys])
         sent = np.array(sent)
@@ -45,7 +49,8 @@ def test_watchdog_stops_the_continuum_arm():
     try:
         x0 = robot.backend.read().x
         robot.send_action({**dict(zip(robot.joint_keys, x0 - 0.4)), "jaw.pos": 1.0})
-        time.sleep(0.45)
+        # no action for 0.2 s: the watchdog trips and leaves servo mode
+        wait_until(lambda: robot.streamer.watchdog_trips == 1 and not robot.backend.streaming, what="the watchdog")
         held = robot.backend.read().x
         time.sleep(0.2)
         assert robot.streamer.watchdog_trips == 1 and np.array_equal(robot.backend.read().x, held)

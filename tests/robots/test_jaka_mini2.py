@@ -16,6 +16,8 @@ from lerobot_skelwam.robots.jaka_mini2.jaka_client import JakaClient
 from lerobot_skelwam.robots.jaka_mini2.sim_controller import JakaSimController
 from lerobot_skelwam.vision.calibration import CalibrationError
 
+from .sim_processes import wait_until
+
 
 @pytest.fixture
 def sim():
@@ -104,6 +106,17 @@ def test_servo_streaming_tracks_commands_within_limits_and_step_bound(sim):
     assert not sim.enabled and not sim.powered
 
 
+def test_disconnect_right_after_an_action_ends_on_that_action(sim):
+    """The last action's segment is streamed to its end before servo mode is left, however late the
+    stream's cycles run (lerobot-replay disconnects one action period after its last action)."""
+    robot = make_robot(sim, max_joint_step_rad=0.3, watchdog_timeout_s=5.0)
+    robot.connect()
+    x0 = joints(robot, robot.get_observation())
+    applied = robot.send_action({**dict(zip(robot.joint_keys, x0 + 0.2)), "jaw.pos": 1.0})
+    robot.disconnect()
+    assert np.abs(sim.arm.snapshot()[0] - joints(robot, applied)).max() < 1e-9 and not sim.servo_mode
+
+
 def test_joint_move_reaches_start_pose_and_no_motion_before_connect(sim):
     robot = make_robot(sim, start_pose=[3.0, 0.5, 1.1, 0.1, 1.4, 0.2], start_speed_rad_s=1.0)
     with pytest.raises(DeviceNotConnectedError):
@@ -124,8 +137,8 @@ def test_watchdog_stops_motion_and_actions_resume(sim):
     try:
         x0 = joints(robot, robot.get_observation())
         robot.send_action({**dict(zip(robot.joint_keys, x0 + 0.4)), "jaw.pos": 1.0})
-        time.sleep(0.5)  # no action: the watchdog fires mid-motion (the 0.4 rad move needs ~0.5 s at half speed)
-        assert robot.streamer.watchdog_trips == 1 and not sim.servo_mode
+        # no action: the watchdog fires mid-motion (the 0.4 rad move needs ~0.5 s at half speed)
+        wait_until(lambda: robot.streamer.watchdog_trips == 1 and not sim.servo_mode, what="the watchdog")
         held = sim.arm.snapshot()[0]
         time.sleep(0.2)
         assert np.abs(sim.arm.snapshot()[0] - held).max() == 0.0  # motion stopped
@@ -143,7 +156,7 @@ def test_controller_error_estop_and_lost_connection_stop_motion_with_clear_error
     x0 = joints(robot, robot.get_observation())
     robot.send_action({**dict(zip(robot.joint_keys, x0 + 0.05)), "jaw.pos": 1.0})
     sim.inject_error(0x4A1, "joint 3 overcurrent")
-    time.sleep(0.1)
+    wait_until(lambda: robot.backend.client.state().fault, what="the error on the state stream")
     with pytest.raises(RobotFault, match="joint 3 overcurrent"):
         robot.send_action({**dict(zip(robot.joint_keys, x0)), "jaw.pos": 1.0})
     assert not sim.servo_mode and not sim.arm.moving
@@ -154,7 +167,7 @@ def test_controller_error_estop_and_lost_connection_stop_motion_with_clear_error
     robot.connect()
     robot.send_action({**dict(zip(robot.joint_keys, x0)), "jaw.pos": 1.0})
     sim.set_emergency_stop(True)
-    time.sleep(0.1)
+    wait_until(lambda: robot.backend.client.state().fault, what="the emergency stop on the state stream")
     with pytest.raises(RobotFault, match="emergency stop is engaged"):
         robot.get_observation()
     assert not sim.servo_mode
@@ -165,10 +178,10 @@ def test_controller_error_estop_and_lost_connection_stop_motion_with_clear_error
     robot.connect()
     robot.send_action({**dict(zip(robot.joint_keys, x0)), "jaw.pos": 1.0})
     sim.drop_connections()
-    time.sleep(0.2)
+    wait_until(lambda: robot.backend.client.lost, what="the lost link")
     with pytest.raises(RobotConnectionError, match="connection lost"):
         robot.get_observation()
-    assert not robot.streamer._thread.is_alive()  # the stream stopped with the link
+    wait_until(lambda: not robot.streamer._thread.is_alive(), what="the stream stopping with the link")
     robot.disconnect()  # closes what is left without raising
 
 

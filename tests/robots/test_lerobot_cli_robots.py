@@ -4,6 +4,7 @@ lerobot-rollout on the Feagine A03 and the JAKA mini2 through the skeleton inter
 
 import re
 import socket
+import time
 
 import pytest
 import torch
@@ -13,6 +14,7 @@ from lerobot_skelwam.policies.skelwam import SkelWAMConfig
 from lerobot_skelwam.policies.skelwam.modeling_skelwam import SkelWAMPolicy
 from lerobot_skelwam.policies.skelwam.processor_skelwam import make_skelwam_pre_post_processors
 from lerobot_skelwam.robots.jaka_mini2.jaka_client import JakaClient
+from lerobot_skelwam.robots.jaka_mini2.jaka_protocol import SERVO_CYCLE_S
 
 from .sim_processes import run_cli, sim_jaka_process, zmq_cameras
 
@@ -35,6 +37,19 @@ def tiny_checkpoint(tmp_path_factory):
     for pipeline in make_skelwam_pre_post_processors(policy.config):
         pipeline.save_pretrained(path)
     return path
+
+
+def _settled_joints(client: JakaClient, timeout_s: float = 10.0) -> tuple[float, ...]:
+    """The arm's joints once it has stopped: a state unchanged (1e-9 rad) over ten controller cycles."""
+    deadline = time.monotonic() + timeout_s
+    previous = client.state().joints
+    while time.monotonic() < deadline:
+        time.sleep(10 * SERVO_CYCLE_S)
+        current = client.state().joints
+        if max(abs(a - b) for a, b in zip(current, previous)) < 1e-9:
+            return current
+        previous = current
+    raise AssertionError(f"the arm did not settle within {timeout_s} s")
 
 
 def _robot_summary(log: str) -> dict[str, int]:
@@ -64,7 +79,7 @@ def test_lerobot_record_drag_teach_then_teleop_converter(tmp_path):
                 "--dataset.episode=1", "--play_sounds=false")
         client = JakaClient("127.0.0.1", state_port=ports["state_port"], command=False)
         client.connect()
-        replayed = torch.tensor(client.state().joints)
+        replayed = torch.tensor(_settled_joints(client))
         client.close()
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -74,8 +89,13 @@ def test_lerobot_record_drag_teach_then_teleop_converter(tmp_path):
     assert names == [f"joint_{i}.pos" for i in range(1, 7)] + ["jaw.pos"]
     states = torch.stack([recording[i]["observation.state"] for i in range(recording.num_frames)])
     actions = torch.stack([recording[i]["action"] for i in range(recording.num_frames)])
-    # drag teaching: the actions are the measured joints (read by the teleoperator a moment after the observation)
-    assert float((actions - states).abs().max()) < 0.03
+    # drag teaching: the actions are the measured joints, read by the teleoperator after observation t and
+    # before observation t + 1 (however long the loop's step took): each lies between the two states
+    episode = torch.tensor([recording[i]["episode_index"] for i in range(recording.num_frames)])
+    inner = torch.nonzero(episode[1:] == episode[:-1]).reshape(-1)
+    low, high = torch.minimum(states[inner], states[inner + 1]), torch.maximum(states[inner], states[inner + 1])
+    outside = torch.clamp(low - actions[inner], min=0) + torch.clamp(actions[inner] - high, min=0)
+    assert float(outside[:, :6].max()) < 0.015 and float(outside[:, 6].max()) == 0.0  # two clients: a few stream periods apart
     assert float(states[:, :6].std(dim=0).max()) > 0.02 and set(states[:, 6].tolist()) == {-1.0, 1.0}  # guided, jaw used
     last = recording.meta.episodes["dataset_to_index"][1] - 1
     assert float((replayed - actions[last, :6]).abs().max()) < 0.02  # the replay ended where the demo ended
