@@ -4,16 +4,17 @@
         [--image-size 224] [--val-fraction 0.043] [--render-profile fast] [--resume] [--push-to-hub]
 
 Each file's task is found from its language instruction (a LIBERO-Cross10 task; others are
-rejected). Each demo's MuJoCo states are replayed in that LIBERO scene (LIBERO's Panda; fixtures
-of the demo's paired trial, ``init_state_index``, else trial 0) to render the canonical external
+rejected). Each demo's MuJoCo states are replayed in that LIBERO scene (LIBERO's Panda; the demo's
+paired trial, ``init_state_index``, else trial 0, fixtures placed with its ``scene_seed``) to render the canonical external
 and wrist views, and z comes from the recorded joints by FK, with the jaw command then in effect
 (LIBERO's gripper action: +1 close). Written, with the same episodes and split:
 
 - ``<output-dir>/canonical`` (``repo_id``): ``observation.images.external`` / ``wrist``,
   ``observation.state`` (z), ``action`` (the next z), ``task``;
-- ``<output-dir>/native`` (``repo_id`` + ``_native``): ``observation.images.native_external`` /
-  ``native_wrist`` (LeRobot's LIBERO layout), ``observation.state`` (LIBERO's 8-D: TCP position,
-  axis-angle, finger joints), ``action`` (LIBERO's 7-D), for baselines trained on the same demos.
+- ``<output-dir>/native`` (``repo_id`` + ``_native``): LeRobot's LIBERO format: ``observation.images.image`` /
+  ``image2`` (agent view, eye-in-hand; LeRobot's LIBERO layout), ``observation.state`` (LIBERO's 8-D:
+  grip-site position, axis-angle of LIBERO's own quaternion, finger joints), ``action`` (LIBERO's 7-D),
+  for baselines trained on the same demos.
 
 Every input is checked before anything is written; validation takes the last ``val_fraction``
 of each task's demos (the paper: 20 of 467). Both datasets record the render profile of their images
@@ -32,7 +33,8 @@ from tqdm import tqdm
 
 from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT
 from lerobot_skelwam.envs.cross10_tasks import Cross10Task, all_tasks, task_files
-from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env, libero_policy_image
+from lerobot_skelwam.envs.libero_conventions import held_jaw
+from lerobot_skelwam.envs.libero_cross10 import AGENT_VIEW, WRIST_VIEW, LiberoCross10Env, libero_policy_image
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW, NATIVE_EXTERNAL_VIEW, NATIVE_WRIST_VIEW
 from lerobot_skelwam.dataset_metadata import RENDER_PROFILE_KEY
 from lerobot_skelwam.vision.render_profile import DEFAULT_RENDER_PROFILE, RENDER_PROFILES, render_profile
@@ -103,9 +105,11 @@ def collect(paths: list[Path]) -> list[SourceDemo]:
 
 
 def jaw_commands(actions: np.ndarray) -> np.ndarray:
-    """Jaw state in effect at each frame (+1 open): open at the start, then the previous action's command."""
+    """Jaw state in effect at each frame (+1 open): open at the start, then as LIBERO's gripper commands
+    leave it (-1 opens, +1 closes, 0 holds)."""
     jaw = np.ones(len(actions))
-    jaw[1:] = np.where(actions[:-1, 6] > 0, -1.0, 1.0)
+    for t in range(1, len(actions)):
+        jaw[t] = held_jaw(float(actions[t - 1, 6]), jaw[t - 1])
     return jaw
 
 
@@ -113,7 +117,7 @@ def replay(env: LiberoCross10Env, source: SourceDemo) -> tuple[list[dict], list[
     """Canonical and native frames of one demo, replayed in ``env`` (LIBERO's Panda in its task)."""
     demo = read_demo(source.path, source.name)
     env.trial = demo.init_state_index or 0
-    env.reset()
+    env.reset(seed=demo.scene_seed)  # the fixture layout the demo was recorded in
     n_state = 1 + env.sim.model._model.nq + env.sim.model._model.nv
     if demo.states.shape[1] != n_state:
         raise ConversionError(f"{source.key}: states have {demo.states.shape[1]} values, this task's scene {n_state}")
@@ -128,8 +132,8 @@ def replay(env: LiberoCross10Env, source: SourceDemo) -> tuple[list[dict], list[
         task = env.task_description
         canonical.append({CANONICAL_EXTERNAL_VIEW: images["external"], CANONICAL_WRIST_VIEW: images["wrist"],
                           "observation.state": z[t], "action": actions[t], "task": task})
-        native.append({NATIVE_EXTERNAL_VIEW: libero_policy_image(images["native_external"]),
-                       NATIVE_WRIST_VIEW: libero_policy_image(images["native_wrist"]),
+        native.append({NATIVE_EXTERNAL_VIEW: libero_policy_image(images[env.camera_name_mapping[f"{AGENT_VIEW}_image"]]),
+                       NATIVE_WRIST_VIEW: libero_policy_image(images[env.camera_name_mapping[f"{WRIST_VIEW}_image"]]),
                        "observation.state": env.libero_state().astype(np.float32), "action": demo.actions[t].astype(np.float32), "task": task})
     return canonical, native
 

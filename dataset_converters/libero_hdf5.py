@@ -3,7 +3,8 @@
     data                      attrs: problem_info (JSON: language_instruction, problem_name),
                                      bddl_file_name, env_args (JSON), total
     data/demo_<i>             attrs: num_samples, init_state_index (LIBERO-Cross10 paired trial,
-                                     optional; LIBERO's own model_file attribute is not read)
+                                     optional), scene_seed (its fixture seed, optional; LIBERO's
+                                     own model_file attribute is not read)
     data/demo_<i>/actions     (T, 7)  LIBERO delta-EEF actions (gripper -1 open, +1 close)
     data/demo_<i>/states      (T, S)  flattened MuJoCo states (time, qpos, qvel) before each action
     data/demo_<i>/obs/joint_states   (T, 7)  Panda joints, radians
@@ -37,6 +38,7 @@ class Demo:
     states: np.ndarray  # (T, S)
     obs: dict[str, np.ndarray]  # joint_states (T, 7) and whatever else was recorded
     init_state_index: int | None = None
+    scene_seed: int | None = None  # the reset seed of its fixture layout (LiberoCross10Env.reset(seed=...))
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -98,7 +100,8 @@ def read_demo(path: str | Path, name: str) -> Demo:
         lengths = {k: g[k].shape[0] for k in ("actions", "states")} | {f"obs/{k}": v.shape[0] for k, v in g["obs"].items()}
         obs = {k: np.asarray(v) for k, v in g["obs"].items() if v.ndim <= 2}
         demo = Demo(np.asarray(g["actions"], dtype=np.float64), np.asarray(g["states"], dtype=np.float64), obs,
-                    int(g.attrs["init_state_index"]) if "init_state_index" in g.attrs else None)
+                    int(g.attrs["init_state_index"]) if "init_state_index" in g.attrs else None,
+                    int(g.attrs["scene_seed"]) if "scene_seed" in g.attrs else None)
     T = len(demo.actions)
     if len(set(lengths.values())) != 1 or T == 0:
         raise DemoFileError(f"{path}:{name}: mismatched lengths {lengths}")
@@ -125,8 +128,9 @@ def write_demo_file(path: str | Path, language: str, problem_name: str, bddl_fil
             for i, demo in enumerate(demos):
                 g = data.create_group(f"demo_{i}")
                 g.attrs["num_samples"] = len(demo)
-                if demo.init_state_index is not None:
-                    g.attrs["init_state_index"] = demo.init_state_index
+                for attr in ("init_state_index", "scene_seed"):
+                    if getattr(demo, attr) is not None:
+                        g.attrs[attr] = getattr(demo, attr)
                 g.create_dataset("actions", data=demo.actions)
                 g.create_dataset("states", data=demo.states)
                 rewards = np.zeros(len(demo))

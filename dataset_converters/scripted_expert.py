@@ -3,7 +3,9 @@
     skelwam-scripted-demos --tasks cross_spatial --episodes 10 --output-dir demos/
 
 The expert reads object poses and sizes from the simulation and follows waypoints with LIBERO's
-7-D delta-EEF action (the ``eef`` interface of ``LiberoCross10Env``, LIBERO's own Panda): a
+7-D delta-EEF action (the ``eef`` interface of ``LiberoCross10Env``: LIBERO's own Panda and OSC_POSE
+controller): the expert moves a goal pose along the waypoints and sends, each step, the delta
+from the measured TCP to it (at most 5 cm ahead, LIBERO's full-scale action); a
 top-down rim grasp for bowls, a top-down grasp across the thinner side for bottles, cans and the
 book, a closed-gripper push in two axis-aligned legs for the plate.
 Only successful episodes are kept. Episode k of a task starts from paired trial
@@ -27,13 +29,38 @@ from tqdm import tqdm
 from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT
 from lerobot_skelwam.embodiments.model import subtree_bodies
 from lerobot_skelwam.envs.cross10_tasks import Cross10Task, select_tasks, task_files
+from lerobot_skelwam.envs.libero_conventions import GRIPPER_CLOSE, GRIPPER_OPEN, axis_angle_matrix, matrix_quat_wxyz, osc_scale
 from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
 
 from .libero_hdf5 import Demo, write_demo_file
 
-OPEN, CLOSE = -1.0, 1.0  # LIBERO's gripper command
-LIBERO_DPOS, LIBERO_DROT = 0.05, 0.5  # metres / radians per unit of LIBERO's delta action
+OPEN, CLOSE = GRIPPER_OPEN, GRIPPER_CLOSE  # LIBERO's gripper command
+LIBERO_DPOS, LIBERO_DROT = osc_scale()  # metres / radians per unit of LIBERO's delta action
 PUSH_TILT = 0.6  # rad
+
+
+GOAL_LEAD = 0.05  # metres: the furthest the expert's goal runs ahead of the TCP (one unit of LIBERO's action)
+
+
+def _towards(p: np.ndarray, goal: np.ndarray, step: float) -> np.ndarray:
+    d = goal - p
+    return p + d * min(1.0, step / max(float(np.linalg.norm(d)), 1e-12))
+
+
+def _lead(p_now: np.ndarray, p_goal: np.ndarray, lead: float) -> np.ndarray:
+    d = p_goal - p_now
+    return p_now + d * min(1.0, lead / max(float(np.linalg.norm(d)), 1e-12))
+
+
+def _axis_angle(R: np.ndarray) -> np.ndarray:
+    w = np.zeros(3)
+    mujoco.mju_quat2Vel(w, matrix_quat_wxyz(R), 1.0)
+    return w
+
+
+def _rotate_towards(R: np.ndarray, R_goal: np.ndarray, step: float) -> np.ndarray:
+    w = _axis_angle(R_goal @ R.T)
+    return axis_angle_matrix(w * min(1.0, step / max(float(np.linalg.norm(w)), 1e-12))) @ R
 
 
 class UnsupportedTask(ValueError):
@@ -49,7 +76,7 @@ class Waypoint:
     tol: float = 0.012  # metres between the measured TCP and p to count as reached
     hold: int = 0  # control steps to wait once reached (the gripper acting)
     timeout: int = 120
-    speed: float = 0.008  # metres per control step of the commanded pose (0.16 m/s at 20 Hz)
+    speed: float = 0.008  # metres per control step of the expert's goal (0.16 m/s at 20 Hz)
 
 
 def tcp_rotation(yaw: float, tilt: float = 0.0) -> np.ndarray:
@@ -167,7 +194,7 @@ class ScriptedExpert:
         yaw = float(np.arctan2(d[1], d[0]))  # fingers across the motion: the closed jaw is a paddle
         yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2  # the jaw is symmetric: the turn nearest the start
         tilt = -PUSH_TILT if np.cos(yaw) * d[0] + np.sin(yaw) * d[1] > 0 else PUSH_TILT  # lean the hand towards +d
-        z = lo[2] + 0.0125 * np.cos(PUSH_TILT) + 0.006  # fingertips 6 mm above the table
+        z = lo[2] + 0.0125 * np.cos(PUSH_TILT) + 0.002  # fingertips 2 mm above the table
         start = np.array([*(centre[:2] - d * (radius + 0.012)), z])
         end = start + np.array([*(d * (abs(distance) + 0.006)), 0.0])
         return [
@@ -192,7 +219,7 @@ class ScriptedExpert:
         """Run paired trial ``trial``; returns success and the recorded demo (states before each action)."""
         env = self.env
         env.trial = trial
-        env.reset()
+        _, info = env.reset()
         waypoints = self.plan()
         max_steps = max_steps or self.task.episode_length
         out = {k: [] for k in ("states", "actions", "joint_states", "gripper_states", "ee_pos", "ee_ori")}
@@ -200,32 +227,24 @@ class ScriptedExpert:
         queue = list(waypoints)
         hold = reached_at = None
         grip = OPEN
+        p_goal, R_goal = env.tcp_pose_world()  # the expert's own goal: it leads the TCP along the path
         while steps < max_steps and not success:
             while queue and callable(queue[0]):  # a step planned when it starts
                 queue[0:1] = queue[0]()
             w = queue[0] if queue else None
-            p_goal, R_goal = env.eef_goal  # the env keeps its goal within reach of the TCP
+            p_now, R_now = env.tcp_pose_world()
             if w is not None:
                 grip = w.grip
-                dp = w.p - p_goal
-                dp *= min(1.0, w.speed / max(np.linalg.norm(dp), 1e-12))
-                dR = tcp_rotation(w.yaw, w.tilt) @ R_goal.T
-                q = np.zeros(4)
-                mujoco.mju_mat2Quat(q, dR.reshape(9))
-                w_rot = np.zeros(3)
-                mujoco.mju_quat2Vel(w_rot, q, 1.0)
-                angle = np.linalg.norm(w_rot)
-                w_rot *= min(1.0, self.rotation_speed / max(angle, 1e-12))
-            else:
-                dp, w_rot = np.zeros(3), np.zeros(3)
-            action = np.concatenate([dp / LIBERO_DPOS, w_rot / LIBERO_DROT, [grip]])
+                p_goal = _lead(p_now, _towards(p_goal, w.p, w.speed), GOAL_LEAD)
+                R_goal = _rotate_towards(R_goal, tcp_rotation(w.yaw, w.tilt), self.rotation_speed)
+            # OSC_POSE's goal is the TCP plus the delta: the delta to the expert's goal (clipped at 1 = 5 cm)
+            action = np.clip(np.concatenate([(p_goal - p_now) / LIBERO_DPOS, _axis_angle(R_goal @ R_now.T) / LIBERO_DROT, [grip]]), -1, 1)
             self._record(out, action)
             _, _, success, _, _ = env.step(action)
             steps += 1
             if w is None:
                 continue
-            p_now, _ = env.tcp_pose_world()
-            if reached_at is None and np.linalg.norm(w.p - env.eef_goal[0]) < 1e-6 and np.linalg.norm(p_now - w.p) < w.tol:
+            if reached_at is None and np.linalg.norm(w.p - p_goal) < 1e-9 and np.linalg.norm(env.tcp_pose_world()[0] - w.p) < w.tol:
                 reached_at, hold = steps, w.hold
             if reached_at is None:
                 w.timeout -= 1
@@ -233,7 +252,7 @@ class ScriptedExpert:
                 queue.pop(0)
                 reached_at = None
         obs = {k: np.asarray(out[k]) for k in ("joint_states", "gripper_states", "ee_pos", "ee_ori")}
-        demo = Demo(np.asarray(out["actions"]), np.asarray(out["states"]), obs, init_state_index=trial)
+        demo = Demo(np.asarray(out["actions"]), np.asarray(out["states"]), obs, init_state_index=trial, scene_seed=info["seed"])
         return success, demo
 
 

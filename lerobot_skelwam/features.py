@@ -7,9 +7,10 @@ from lerobot.utils.constants import OBS_IMAGES
 #: Canonical views: robot masked out, background filled, skeleton drawn (224x224 RGB).
 CANONICAL_EXTERNAL_VIEW = f"{OBS_IMAGES}.external"
 CANONICAL_WRIST_VIEW = f"{OBS_IMAGES}.wrist"
-#: The same cameras without canonicalisation (the w/o-V ablation reads these).
-NATIVE_EXTERNAL_VIEW = f"{OBS_IMAGES}.native_external"
-NATIVE_WRIST_VIEW = f"{OBS_IMAGES}.native_wrist"
+#: The same cameras without canonicalisation (the w/o-V ablation reads these), under LeRobot's LIBERO
+#: names (agent view ``image``, eye-in-hand ``image2``), so LIBERO-trained policies find them.
+NATIVE_EXTERNAL_VIEW = f"{OBS_IMAGES}.image"
+NATIVE_WRIST_VIEW = f"{OBS_IMAGES}.image2"
 
 
 def view_keys(skeleton_views: bool, wrist: bool) -> list[str]:

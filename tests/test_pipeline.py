@@ -33,7 +33,7 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys):
     assert dataset.num_episodes == record["successes"]
     assert dataset.meta.features["observation.state"]["shape"] == (25,)
     assert dataset.meta.features["observation.images.external"]["shape"][:2] == (64, 64)
-    assert "observation.images.native_external" in dataset.meta.features  # what w/o-V reads, with the same z
+    assert "observation.images.image" in dataset.meta.features  # what w/o-V reads (LeRobot's LIBERO name), with the same z
     native = LeRobotDataset("local/skelwam_pipeline_native", root=out / "dataset" / "native")
     assert native.num_episodes == dataset.num_episodes and native.meta.features["action"]["shape"] == (7,)
 

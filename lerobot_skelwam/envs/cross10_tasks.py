@@ -5,8 +5,8 @@ Tasks: Spatial 0, 2, 3 (``cross_spatial``), Object 0, 2, 3 (``cross_object``), G
 predicates, object reset states and episode lengths.
 
 Paired trials: trial j (0-based) of a task starts from LIBERO init state j of that task, for
-every robot and every method. Only object joints are copied from the (Panda-recorded) state;
-the robot starts from its own initial configuration.
+every robot and every method: the Panda from the whole (Panda-recorded) state, another arm from its
+objects with its TCP at the Panda's start TCP pose (``libero_cross10``).
 """
 
 from __future__ import annotations

@@ -3,33 +3,41 @@
 Frames and units: the world is LIBERO's; the task frame F is axis-aligned at LIBERO's workspace
 offset (the table top, or the floor for libero_object). Metres, radians; 20 Hz control.
 
+Scenes: paired trial j loads LIBERO init state j. The Panda starts from it whole (objects and arm),
+as in LeRobot's ``libero`` env; a target arm takes its objects and starts with its TCP where the
+Panda's TCP is (``libero_robots.start_configuration``). Fixtures are placed as LIBERO places them
+after ``env.seed(seed)`` with the reset's ``seed`` (default ``SCENE_SEED + j``), the same for every arm
+(``libero_scene``).
+
 Action interfaces (``action_type``):
 - ``native``: arm coordinates (dof: joints, PCC parameters for the continuum arm) then the jaw
-  command (+1 open, -1 closed), clipped to the position and velocity limits;
+  command (+1 open, -1 closed, 0 holds), clipped to the position and velocity limits;
 - ``skeleton``: one 25-D canonical state per step (task frame), decoded by the embodiment's
   decoder from the measured configuration; the policy's action queue is the receding horizon
   (SkelWAM executes 10 of its 32 states) and the observed state follows the feedback rule;
-- ``eef``: LIBERO's 7-D delta-EEF action (world-frame translation x 0.05 m, axis-angle x 0.5 rad,
-  gripper -1 open / +1 close, robosuite's OSC_POSE scaling) accumulated on a goal pose that stays
-  within 5 cm of the measured TCP, realised by the EEF-only decoder.
-Every interface ends in joint targets for robosuite's joint-position controller.
+- ``eef``: LIBERO's 7-D delta-EEF action (``libero_conventions``). The Panda runs LIBERO's own
+  OSC_POSE controller; another arm solves IK for the OSC goal (its current TCP pose plus the delta)
+  within its position limits and tracks the joints with OSC's stiffness and damping, so that the
+  TCP follows a delta as OSC makes the Panda's follow it.
+``native`` and ``skeleton`` (and ``eef`` on a target arm) end in joint targets for robosuite's
+joint-position controller.
 
 Observations: ``pixels`` by ``observation_mode``: ``canonical`` gives ``external`` and ``wrist``
 (robot hidden, skeleton drawn; ``lerobot_skelwam.vision.SceneViews``), ``native`` the native
-agent-view and eye-in-hand renders (``camera_name_mapping``), ``both`` all four. LeRobot's LIBERO
-processor turns every image by 180 degrees: native images come in LIBERO's own layout (rows
-bottom-up, so policies see what LeRobot's LIBERO datasets hold: ``libero_policy_image``),
-canonical views turned by 180 degrees, so policies see them upright (as the physical pipeline and
-the converted datasets give them), ``skeleton_state``
+agent-view and eye-in-hand renders under LeRobot's names (``image``, ``image2``;
+``camera_name_mapping``), ``both`` all four. LeRobot's LIBERO processor turns every image by 180
+degrees: native images come in LIBERO's own layout (rows bottom-up, so policies see what LeRobot's
+LIBERO datasets hold: ``libero_policy_image``), canonical views turned by 180 degrees, so policies
+see them upright (as the physical pipeline and the converted datasets give them); ``skeleton_state``
 (25-D canonical state; also ``agent_pos``, i.e. ``observation.state``, except for ``eef``),
 ``native_state`` (arm coordinates, TCP position and quaternion (w, x, y, z; w >= 0) in F, jaw)
-and, for ``eef``, LIBERO's ``robot_state`` layout with the target's TCP, so that LeRobot's LIBERO
-processor gives LIBERO-trained policies the state they expect.
+and, for ``eef``, LeRobot's ``robot_state`` (LIBERO's own for the Panda), which LeRobot's LIBERO
+processor turns into the 8-D ``observation.state`` LIBERO-trained policies expect.
 """
 
 from __future__ import annotations
 
-import functools
+import contextlib
 from typing import Any
 
 import gymnasium as gym
@@ -43,23 +51,36 @@ from ..decoders import DecoderConfig, make_decoder, next_policy_state
 from ..embodiments import SOURCE_EMBODIMENT, ContinuumEmbodiment, load_embodiment
 from ..skeleton.canonical_state import STATE_DIM
 from ..skeleton.task_frame import TaskFrame
-from .cross10_tasks import Cross10Task, init_state_index, task_files
-from .libero_robots import initial_configuration, register_libero_robot
 from ..vision import SceneViews
 from ..vision.render_profile import DEFAULT_RENDER_PROFILE
 from ..vision.render_profile import render_profile as get_render_profile
-from .robosuite_models import ROOT_BODY, base_pose_in_world
+from .cross10_tasks import Cross10Task, init_state_index, task_files
+from .libero_conventions import (
+    GRIPPER_OPEN,
+    LEROBOT_CAMERA_MAPPING,
+    compensate_joint_dynamics,
+    held_jaw,
+    libero_axis_angle,
+    matrix_quat_wxyz,
+    nearest_sign,
+    osc_goal,
+    osc_pose_config,
+    panda_frames,
+)
+from .libero_robots import initial_configuration, panda_initial_joints, register_libero_robot, start_configuration
+from .libero_scene import RobotBlock, panda_arm_joints, place_fixtures, state_with_robot
+from .robosuite_models import ROOT_BODY, Pose, base_pose_in_world, mount_transform
 
 ACTION_TYPES = ("native", "skeleton", "eef")
 OBSERVATION_MODES = ("canonical", "native", "both")
 CANONICAL_VIEWS = ("external", "wrist")
 AGENT_VIEW, WRIST_VIEW = "agentview", "robot0_eye_in_hand"
-DEFAULT_CAMERA_MAPPING = {f"{AGENT_VIEW}_image": "native_external", f"{WRIST_VIEW}_image": "native_wrist"}
+DEFAULT_CAMERA_MAPPING = LEROBOT_CAMERA_MAPPING
 JOINT_KP = 300.0  # joint-position controller stiffness (robosuite scales it by the mass matrix)
-SCENE_SEED = 0  # NumPy seed of paired trial 0's fixture placement; trial j uses SCENE_SEED + j
-EEF_GOAL_LEAD = 0.05  # metres: how far the eef interface's goal may run ahead of the measured TCP
+SCENE_SEED = 0  # fixture seed of paired trial 0 when reset is given none; trial j uses SCENE_SEED + j
 _IDENTITY_SCALE = 100.0  # controller input/output range: deltas pass through unscaled
 _PREFIX = "robot0_"
+_DUMMY_ACTION = np.array([0, 0, 0, 0, 0, 0, GRIPPER_OPEN])  # LeRobot's get_libero_dummy_action
 
 
 def libero_policy_image(upright: np.ndarray) -> np.ndarray:
@@ -77,18 +98,13 @@ def image_keys(observation_mode: str, camera_name_mapping: dict[str, str] | None
 
 
 def _quat_wxyz(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix, sign fixed by w >= 0."""
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.asarray(R, dtype=np.float64).reshape(9))
+    """Unit quaternion (w, x, y, z) of a rotation matrix, sign fixed by w >= 0 (``native_state``)."""
+    q = matrix_quat_wxyz(R)
     return -q if q[0] < 0 else q
 
 
-def _axis_angle_matrix(v: np.ndarray) -> np.ndarray:
-    q, R = np.zeros(4), np.zeros(9)
-    angle = float(np.linalg.norm(v))
-    mujoco.mju_axisAngle2Quat(q, v / angle if angle > 1e-12 else np.array([1.0, 0, 0]), angle)
-    mujoco.mju_quat2Mat(R, q)
-    return R.reshape(3, 3)
+def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
+    return np.array([q_wxyz[1], q_wxyz[2], q_wxyz[3], q_wxyz[0]])
 
 
 def _robosuite_render_option() -> mujoco.MjvOption:
@@ -96,15 +112,6 @@ def _robosuite_render_option() -> mujoco.MjvOption:
     option = mujoco.MjvOption()
     option.geomgroup[0], option.geomgroup[1] = 0, 1
     return option
-
-
-@functools.cache
-def _osc_pose_scale() -> tuple[float, float]:
-    """robosuite's OSC_POSE output scale: metres and radians per unit of LIBERO's action."""
-    import robosuite
-
-    cfg = robosuite.load_controller_config(default_controller="OSC_POSE")
-    return float(cfg["output_max"][0]), float(cfg["output_max"][3])
 
 
 class LiberoCross10Env(gym.Env):
@@ -155,6 +162,8 @@ class LiberoCross10Env(gym.Env):
         self.observation_height, self.observation_width = observation_height, observation_width
         self.camera_name_mapping = camera_name_mapping or DEFAULT_CAMERA_MAPPING
         self.decoder_kind, self.hard_reset = decoder, hard_reset
+        self.is_source = robot == SOURCE_EMBODIMENT
+        self.osc = self.is_source and action_type == "eef"  # LIBERO's own controller drives the Panda
         self._max_episode_steps = episode_length or task.episode_length
         files = task_files(task)
         self.task_description, self._bddl, self._init_states = files.language, files.bddl_file, files.init_states
@@ -186,7 +195,7 @@ class LiberoCross10Env(gym.Env):
         from libero.libero.envs.env_wrapper import ControlEnv
 
         use_libero_assets()
-        key = "Panda" if self.robot == SOURCE_EMBODIMENT else register_libero_robot(self.robot)
+        key = "Panda" if self.is_source else register_libero_robot(self.robot)
         # LIBERO's OffScreenRenderEnv with robosuite's own offscreen context left out: SceneViews
         # renders every image, and building that unused context cost ~1 s per scene build
         env = ControlEnv(
@@ -194,7 +203,7 @@ class LiberoCross10Env(gym.Env):
             has_offscreen_renderer=False,
             bddl_file_name=self._bddl,
             robots=[key],
-            controller="JOINT_POSITION",
+            controller="OSC_POSE" if self.osc else "JOINT_POSITION",
             camera_heights=self.observation_height,
             camera_widths=self.observation_width,
             use_camera_obs=False,  # SceneViews renders every image
@@ -202,13 +211,15 @@ class LiberoCross10Env(gym.Env):
             hard_reset=self.hard_reset,
         )
         robot_config = env.env.robot_configs[0]
+        if not self.osc:
+            osc = osc_pose_config()
+            # eef on a target arm: OSC's stiffness and damping, so a joint goal is followed as OSC follows its pose goal
+            kp, damping = (osc["kp"], osc["damping_ratio"]) if self.action_type == "eef" else (JOINT_KP, 1.0)
+            robot_config["controller_config"].update(input_max=_IDENTITY_SCALE, input_min=-_IDENTITY_SCALE, output_max=_IDENTITY_SCALE,
+                                                     output_min=-_IDENTITY_SCALE, kp=kp, damping_ratio=damping)
+        if not self.is_source:
+            robot_config["initial_qpos"] = self.embodiment.kinematic_joint_positions(initial_configuration(self.robot)).numpy()
         n = len(self.embodiment.kinematic_joint_names)
-        robot_config["controller_config"].update(
-            input_max=_IDENTITY_SCALE, input_min=-_IDENTITY_SCALE, output_max=_IDENTITY_SCALE, output_min=-_IDENTITY_SCALE, kp=JOINT_KP
-        )
-        x0 = initial_configuration(self.robot) if self.robot != SOURCE_EMBODIMENT else None
-        if x0 is not None:
-            robot_config["initial_qpos"] = self.embodiment.kinematic_joint_positions(x0).numpy()
         if n != len(env.env.robots[0].robot_joints):
             raise RuntimeError(f"{self.robot}: robosuite arm has {len(env.env.robots[0].robot_joints)} joints, the embodiment {n}")
         # robots (and their controllers) are built from robot_configs only on a hard reset: rebuild once
@@ -216,6 +227,12 @@ class LiberoCross10Env(gym.Env):
         env.reset()
         env.env.hard_reset = self.hard_reset
         self._env = env
+
+    def _reset_sim(self) -> None:
+        """LIBERO's reset, which builds the robot's controller anew."""
+        self._env.reset()
+        if self.action_type == "eef" and not self.is_source:
+            compensate_joint_dynamics(self.scene.robots[0].controller)
 
     @property
     def image_keys(self) -> list[str]:
@@ -242,18 +259,32 @@ class LiberoCross10Env(gym.Env):
                                      option=_robosuite_render_option(), profile=self.render_profile)
         return self._views
 
-    @property
-    def eef_goal(self) -> tuple[np.ndarray, np.ndarray]:
-        """The ``eef`` interface's accumulated goal: TCP position (3,) and rotation (3, 3), world."""
-        return self._p_goal.copy(), self._R_goal.copy()
-
     def libero_state(self) -> np.ndarray:
-        """LIBERO's 8-D ``observation.state`` of this robot: TCP position (world, m), TCP axis-angle
-        (rad, quaternion w >= 0) and the first two finger joints, as LeRobot's LIBERO processor builds it."""
-        p, R = self.tcp_pose_world()
-        rotvec = np.zeros(3)
-        mujoco.mju_quat2Vel(rotvec, _quat_wxyz(R), 1.0)
-        return np.concatenate([p, rotvec, self._finger_state(self.sim.data.qpos, "pos")])
+        """LIBERO's 8-D ``observation.state`` of this robot, as LeRobot's LIBERO processor builds it from
+        ``robot_state``: grip-site position (world, m), axis-angle of ``eef.quat`` (rad), two finger joints."""
+        state = self.robot_state()
+        return np.concatenate([state["eef"]["pos"], libero_axis_angle(state["eef"]["quat"]), state["gripper"]["qpos"]])
+
+    def robot_state(self) -> dict:
+        """LeRobot's LIBERO ``robot_state`` (``libero_conventions``): LIBERO's own values for the Panda;
+        for another arm its TCP carrying the Panda's grip-site and ``right_hand`` frames, the quaternion
+        continuous from the Panda's at the start of the trial."""
+        data = self.sim.data
+        if self.is_source:  # LIBERO's observation (robosuite samples it within the control step), as LeRobot's env reads it
+            obs, controller = self._libero_obs, self.scene.robots[0].controller
+            return {
+                "eef": {"pos": obs[f"{_PREFIX}eef_pos"], "quat": obs[f"{_PREFIX}eef_quat"], "mat": np.array(controller.ee_ori_mat)},
+                "gripper": {"qpos": obs[f"{_PREFIX}gripper_qpos"], "qvel": obs[f"{_PREFIX}gripper_qvel"]},
+                "joints": {"pos": obs[f"{_PREFIX}joint_pos"], "vel": obs[f"{_PREFIX}joint_vel"]},
+            }
+        frames = panda_frames()
+        pos, R = self.tcp_pose_world()
+        self._quat_reference = nearest_sign(matrix_quat_wxyz(R @ frames.R_tcp_hand), self._quat_reference)
+        return {
+            "eef": {"pos": pos, "quat": _xyzw(self._quat_reference), "mat": R @ frames.R_tcp_site},
+            "gripper": {"qpos": self._finger_state(data.qpos, "pos"), "qvel": self._finger_state(data.qvel, "vel")},
+            "joints": {"pos": self.measured_configuration().numpy(), "vel": self._coordinate_velocity()},
+        }
 
     def _finger_state(self, values: np.ndarray, kind: str) -> np.ndarray:
         """The first two gripper joints' positions or velocities (``kind`` pos | vel), zero-padded to two."""
@@ -282,9 +313,10 @@ class LiberoCross10Env(gym.Env):
         self._shown = ((self._resets, self._steps), external) if external is not None else None
         return out
 
-    def _qpos_addresses(self, names) -> np.ndarray:
+    def _joint_addresses(self, names) -> tuple[np.ndarray, np.ndarray]:
         model = self.sim.model._model
-        return np.array([model.jnt_qposadr[model.joint(f"{_PREFIX}{n}").id] for n in names])
+        ids = [model.joint(f"{_PREFIX}{n}").id for n in names]
+        return model.jnt_qposadr[ids], model.jnt_dofadr[ids]
 
     def measured_configuration(self) -> torch.Tensor:
         """Arm coordinates (dof,) of the simulated robot (measured once per control step)."""
@@ -292,124 +324,156 @@ class LiberoCross10Env(gym.Env):
 
     def _measure(self) -> None:
         q = self.sim.data.qpos[self._sim_qpos]
+        self._x_previous = self._x_measured
         self._x_measured = self.embodiment.coordinates_from_kinematic_joints(q, self._x_measured)
 
-    def _transfer_objects(self, init_state: np.ndarray) -> np.ndarray:
-        """A full sim state: the robot as it is, every other joint from a Panda-recorded LIBERO
-        state. The Panda scene's qpos/qvel equal this scene's with the robot block (arm and
-        gripper joints, contiguous) replaced by the Panda's 9 coordinates."""
-        model = self.sim.model._model
-        robot_robot = self._env.env.robots[0]
-        joints = [model.joint(j).id for j in [*robot_robot.robot_joints, *robot_robot.gripper_joints]]
-        qadr = sorted(int(model.jnt_qposadr[j]) for j in joints)
-        vadr = sorted(int(model.jnt_dofadr[j]) for j in joints)
-        if qadr != list(range(qadr[0], qadr[0] + len(qadr))) or vadr != list(range(vadr[0], vadr[0] + len(vadr))):
-            raise RuntimeError("the robot's joints are not one contiguous block of the scene's state")
-        state = self.sim.get_state().flatten()
-        nq, nv = model.nq, model.nv
-        panda_nq, panda_nv = nq - len(qadr) + 9, nv - len(vadr) + 9
-        if init_state.shape[0] != 1 + panda_nq + panda_nv:
-            raise RuntimeError(f"init state has {init_state.shape[0]} values, expected {1 + panda_nq + panda_nv} for this scene")
-        p_qpos, p_qvel = init_state[1 : 1 + panda_nq], init_state[1 + panda_nq :]
-        q0, v0 = qadr[0], vadr[0]
-        qpos, qvel = state[1 : 1 + nq].copy(), state[1 + nq : 1 + nq + nv].copy()
-        qpos[:q0], qpos[q0 + len(qadr) :] = p_qpos[:q0], p_qpos[q0 + 9 :]
-        qvel[:v0], qvel[v0 + len(vadr) :] = p_qvel[:v0], p_qvel[v0 + 9 :]
-        return np.concatenate([[init_state[0]], qpos, qvel])
-
-    def _place_fixtures(self, trial: int) -> None:
-        """Fixtures (cabinets, stoves) are body poses, not state: LIBERO samples them on every reset
-        from NumPy's global generator, after the robot's own draws (one per joint). Re-sample them from
-        a generator seeded by the paired trial, so every embodiment gets the same layout."""
-        env = self._env.env
-        state = np.random.get_state()
-        np.random.seed(SCENE_SEED + init_state_index(trial))
-        try:
-            placements = env.placement_initializer.sample()
-            placements = env.conditional_placement_initializer.sample(env.sim, placements)
-            placements = env.conditional_placement_on_objects_initializer.sample(placements)
-        finally:
-            np.random.set_state(state)
-        for pos, quat, obj in placements.values():
-            if obj.name in env.fixtures_dict:
-                body = env.sim.model.body_name2id(obj.root_body)
-                env.sim.model.body_pos[body], env.sim.model.body_quat[body] = pos, quat
+    def _coordinate_velocity(self) -> np.ndarray:
+        """Arm coordinate velocities (dof,): the joints' for a jointed arm, over the last control step for the continuum arm."""
+        if not isinstance(self.embodiment, ContinuumEmbodiment):
+            return np.array(self.sim.data.qvel[self._sim_qvel])
+        if self._x_previous is None:
+            return np.zeros(self.embodiment.dof)
+        return ((self._x_measured - self._x_previous) * self.control_freq).numpy()
 
     def set_sim_state(self, state: np.ndarray, jaw: float) -> None:
         """Replay a recorded scene: the flattened MuJoCo state (time, qpos, qvel) of this scene and the
-        jaw command then in effect (+1 open); after ``reset`` (which places the fixtures)."""
-        self._env.set_init_state(np.asarray(state, dtype=np.float64))
+        jaw state then in effect (+1 open); after ``reset`` (which places the fixtures)."""
+        self._libero_obs = self._env.set_init_state(np.asarray(state, dtype=np.float64))
         self._measure()
         self._jaw = 1.0 if jaw >= 0 else -1.0
 
+    def _start_state(self, init_state: np.ndarray) -> np.ndarray:
+        """The sim state a trial starts from: LIBERO's init state for the Panda; for another arm its
+        objects, with the arm at ``start_configuration`` of the Panda's recorded joints, jaw open."""
+        if self.is_source:
+            return init_state
+        model, robot = self.sim.model._model, self.scene.robots[0]
+        block = RobotBlock.of(model, robot)
+        q_panda = panda_arm_joints(init_state, model, block)
+        x = start_configuration(self.robot, q_panda)
+        gripper = self.sim.data.qpos[block.q0 + len(robot.robot_joints) : block.q0 + block.nq]  # open, from the reset
+        self._quat_reference = self._panda_hand_quat(q_panda)
+        return state_with_robot(init_state, model, block, np.concatenate([self.embodiment.kinematic_joint_positions(x).numpy(), gripper]))
+
+    def _panda_hand_quat(self, q_panda: np.ndarray) -> np.ndarray:
+        """The quaternion (w, x, y, z; world) LIBERO's Panda reports in this scene's placement at joints ``q_panda``."""
+        T = self._T_world_root()
+        T_world_panda = Pose.of(T[:3, 3], T[:3, :3]) * mount_transform(self.embodiment).inverse()
+        return (T_world_panda * Pose(np.zeros(3), panda_frames().hand_quat_wxyz(q_panda))).quat
+
+    def _T_world_root(self) -> np.ndarray:
+        """(4, 4) pose of the robot's root body, the registry's base frame (LIBERO's Panda: ``base`` = link0)."""
+        root = f"{_PREFIX}base" if self.is_source else f"{_PREFIX}{ROOT_BODY}"
+        return base_pose_in_world(self.sim.data._data, root)
+
     # ---- gym API ---------------------------------------------------------------------------
     def reset(self, seed=None, **kwargs):
+        """Paired trial ``self.trial`` (then advanced by ``trial_stride``); ``seed`` seeds LIBERO's fixture
+        placement as LeRobot's ``libero`` env does (``env.seed(seed)``), default ``SCENE_SEED + trial``."""
         self._ensure_env()
         super().reset(seed=seed)
-        self._env.reset()
-        self._place_fixtures(self.trial)
-        self._sim_qpos = self._qpos_addresses(self.embodiment.kinematic_joint_names)
-        self._x_measured = None
         index = init_state_index(self.trial)
+        scene_seed = SCENE_SEED + index if seed is None else int(seed)
+        np.random.seed(scene_seed)  # LIBERO's env.seed: its reset samples from NumPy's global generator
+        self._reset_sim()
+        place_fixtures(self.scene, scene_seed)
+        self._sim_qpos, self._sim_qvel = self._joint_addresses(self.embodiment.kinematic_joint_names)
+        self._x_measured = self._x_previous = None
         self.current_trial = self.trial
         self.trial += self.trial_stride
-        self._env.set_init_state(self._transfer_objects(np.asarray(self._init_states[index])))
-        self._measure()
+        with self._libero_controller():
+            self._libero_obs = self._env.set_init_state(self._start_state(np.asarray(self._init_states[index])))
+            self._measure()
+            self._x_command, self._jaw, self._intent = self.measured_configuration(), 1.0, None
+            self._settle()
         workspace = np.asarray(self._env.env.workspace_offset, dtype=np.float64)
         self.task_frame = TaskFrame.from_position(workspace)
-        # LIBERO's own Panda: its root body ``base`` coincides with link0, the registry's base frame
-        root = f"{_PREFIX}base" if self.robot == SOURCE_EMBODIMENT else f"{_PREFIX}{ROOT_BODY}"
-        self.T_world_base = torch.from_numpy(base_pose_in_world(self.sim.data._data, root))
-        x = self.measured_configuration()
-        self._x_command, self._jaw, self._intent = x, 1.0, None
+        self.T_world_base = torch.from_numpy(self._T_world_root())
+        self._x_command = self.measured_configuration()
         if self.decoder is None:  # the scene, and so the base pose and task frame, stay fixed across resets
             config = DecoderConfig(control_dt=1.0 / self.control_freq)
             kind = "eef" if self.action_type == "eef" else self.decoder_kind
-            self.decoder = make_decoder(self.embodiment, kind, task_frame=self.task_frame, T_world_base=self.T_world_base, config=config, x_init=x)
-        for _ in range(self.num_steps_wait):
-            self._apply(self._x_command, self._jaw)
-        self._p_goal, self._R_goal = self.tcp_pose_world(self._x_command)
+            # the centerline length is measured at the arm's fixed initial configuration, whatever the first trial
+            x_init = torch.as_tensor(panda_initial_joints()) if self.is_source else initial_configuration(self.robot)
+            self.decoder = make_decoder(self.embodiment, kind, task_frame=self.task_frame, T_world_base=self.T_world_base, config=config, x_init=x_init)
         self._steps = 0
         self._resets += 1
-        return self._observation(), {"is_success": False, "trial": self.current_trial}
+        return self._observation(), {"is_success": False, "trial": self.current_trial, "seed": scene_seed}
 
-    def _apply(self, x_target: torch.Tensor, jaw: float):
-        """One control step towards arm coordinates ``x_target`` with jaw command ``jaw`` (+1 open)."""
-        q_target = self.embodiment.kinematic_joint_positions(torch.as_tensor(x_target, dtype=torch.float64)).numpy()
-        delta = q_target - self.sim.data.qpos[self._sim_qpos]
-        self._env.step(np.concatenate([delta, [-float(np.sign(jaw) or 1.0)]]))
+    @contextlib.contextmanager
+    def _libero_controller(self):
+        """The Panda under a joint interface: LIBERO's OSC_POSE (built before the init state is loaded,
+        as LIBERO's reset builds it) for the init state and the settling steps, then the interface's
+        controller again. LIBERO's first dummy step pulls the arm towards the pose the controller last
+        saw, a few mm off the init state; so every interface starts where LeRobot's env and
+        LIBERO-recorded demos start."""
+        if not self.is_source or self.osc:
+            yield
+            return
+        robot, problem = self.scene.robots[0], self.scene
+        interface_config = robot.controller_config
+        robot.controller_config = dict(osc_pose_config())
+        robot._load_controller()
+        problem._action_dim = robot.action_dim
+        try:
+            yield
+        finally:
+            robot.controller_config = interface_config
+            robot._load_controller()
+            problem._action_dim = robot.action_dim
+
+    def _settle(self) -> None:
+        """LeRobot's settling steps after a reset: LIBERO's dummy action for the Panda (under OSC_POSE,
+        ``_libero_controller``), a target arm holding its start configuration."""
+        for _ in range(self.num_steps_wait):
+            if self.is_source:
+                self._libero_obs, *_ = self._env.step(_DUMMY_ACTION)
+            else:
+                self._apply(self._x_command, self._jaw)
         self._measure()
 
+    def _apply(self, x_target: torch.Tensor, jaw: float):
+        """One joint-controller step towards arm coordinates ``x_target`` with jaw state ``jaw`` (+1 open)."""
+        q_target = self.embodiment.kinematic_joint_positions(torch.as_tensor(x_target, dtype=torch.float64)).numpy()
+        delta = q_target - self.sim.data.qpos[self._sim_qpos]
+        self._libero_obs, *_ = self._env.step(np.concatenate([delta, [-jaw]]))  # robosuite's gripper: -1 opens
+        self._measure()
+
+    def _step_sim(self, action: np.ndarray) -> Any:
+        """One control step of any interface; returns the decode result (None where nothing is decoded)."""
+        if self.osc:
+            self._libero_obs, *_ = self._env.step(action)
+            self._jaw = held_jaw(float(action[6]), self._jaw)
+            self._measure()
+            return None
+        x, self._jaw, result = self._target_from_action(action)
+        self._x_command = x
+        self._apply(x, self._jaw)
+        return result
+
     def _target_from_action(self, action: np.ndarray) -> tuple[torch.Tensor, float, Any]:
+        """Arm coordinates to command, the jaw state after the action, and the decode result."""
         x_now = self.measured_configuration()
         e = self.embodiment
         if self.action_type == "native":
             x = e.clip_step(torch.as_tensor(action[: e.dof], dtype=torch.float64), self._x_command, 1.0 / self.control_freq)
-            return x, float(action[e.dof]), None
+            return x, held_jaw(-float(action[e.dof]), self._jaw), None
         if self.action_type == "skeleton":
             result = self.decoder.decode_state(action, x_now, self._x_command)
             self._intent = torch.as_tensor(action, dtype=torch.float64)
-            return result.x, float(action[STATE_DIM - 1]), result
-        dpos, drot = _osc_pose_scale()
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        # the deltas accumulate on a goal pose (a zero delta holds still, velocity-limited steps do not
-        # bend the path), kept within EEF_GOAL_LEAD of the measured TCP so it never winds up
-        p_now, _ = self.tcp_pose_world()
-        p_goal = self._p_goal + dpos * a[:3]
-        lead = p_goal - p_now
-        if np.linalg.norm(lead) > EEF_GOAL_LEAD:
-            p_goal = p_now + lead * (EEF_GOAL_LEAD / np.linalg.norm(lead))
-        self._p_goal, self._R_goal = p_goal, _axis_angle_matrix(drot * a[3:6]) @ self._R_goal
-        result = self.decoder.decode_pose(torch.from_numpy(self._p_goal), torch.from_numpy(self._R_goal), x_now, self._x_command)
-        return result.x, -float(a[6]), result
+            return result.x, held_jaw(-float(action[STATE_DIM - 1]), self._jaw), result
+        # eef on a target arm: OSC's goal, reached by IK within the position limits; the joint
+        # controller's OSC gains then bound how fast the arm gets there, as OSC bounds the Panda
+        p_goal, R_goal = osc_goal(*self.tcp_pose_world(), action)
+        target = self.decoder.targets.from_pose(torch.from_numpy(p_goal), torch.from_numpy(R_goal))
+        result = self.decoder.decode_target(target, x_now, self._x_command, bound_velocity=False)
+        return result.x, held_jaw(float(action[6]), self._jaw), result
 
     def step(self, action):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"{self.action_type} action for {self.robot} has shape {self.action_space.shape}, got {action.shape}")
-        x, jaw, result = self._target_from_action(action)
-        self._x_command, self._jaw = x, 1.0 if jaw >= 0 else -1.0
-        self._apply(x, self._jaw)
+        result = self._step_sim(action)
         self._steps += 1
         success = bool(self._env.check_success())
         truncated = self._steps >= self._max_episode_steps
@@ -441,12 +505,7 @@ class LiberoCross10Env(gym.Env):
             obs["pixels"] = {name: np.ascontiguousarray(image[::-1, ::-1] if name in CANONICAL_VIEWS else image[::-1])
                              for name, image in self.images().items()}
         if self.action_type == "eef":
-            q = _quat_wxyz(R)
-            obs["robot_state"] = {
-                "eef": {"pos": p, "quat": np.array([q[1], q[2], q[3], q[0]]), "mat": R},  # LIBERO: (x, y, z, w)
-                "gripper": {"qpos": self._finger_state(self.sim.data.qpos, "pos"), "qvel": self._finger_state(self.sim.data.qvel, "vel")},
-                "joints": {"pos": x.numpy(), "vel": np.zeros(self.embodiment.dof)},
-            }
+            obs["robot_state"] = self.robot_state()
         else:
             obs["agent_pos"] = policy_state.numpy()
         return obs

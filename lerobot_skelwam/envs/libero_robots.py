@@ -5,6 +5,7 @@ scenes) or ``OnTheGroundX`` (floor and living-room scenes). ``register_libero_ro
 creates both robot classes (placed like LIBERO's Panda: same arena offsets and mount, then the
 embodiment's ``simulation.mount`` transform), their gripper class, and the initial arm
 configuration: IK to the Panda's initial TCP pose, the solution nearest the embodiment's home.
+``start_configuration`` moves it to where a paired trial's init state puts the Panda's TCP.
 """
 
 from __future__ import annotations
@@ -40,13 +41,22 @@ def _model_dir() -> Path:
     return folder
 
 
-def panda_initial_tcp() -> Pose:
-    """TCP pose of LIBERO's Panda at its initial joints, in the Panda's base frame."""
+def panda_initial_joints() -> np.ndarray:
+    """LIBERO's Panda arm joints (7,) before an init state is loaded (``MountedPanda.init_qpos``, rad)."""
     from libero.libero.envs.robots import MountedPanda
 
-    panda = load_embodiment(SOURCE_EMBODIMENT)
-    p, R = panda.tcp_pose(torch.as_tensor(MountedPanda.init_qpos.fget(None), dtype=torch.float64))
+    return np.asarray(MountedPanda.init_qpos.fget(None), dtype=np.float64)
+
+
+def panda_tcp(q_panda: np.ndarray) -> Pose:
+    """TCP pose (LIBERO's grip site) of the Panda at arm joints ``q_panda`` (rad), Panda base frame."""
+    p, R = load_embodiment(SOURCE_EMBODIMENT).tcp_pose(torch.as_tensor(q_panda, dtype=torch.float64))
     return Pose.of(p.numpy(), R.numpy())
+
+
+def panda_initial_tcp() -> Pose:
+    """TCP pose of LIBERO's Panda at its initial joints, in the Panda's base frame."""
+    return panda_tcp(panda_initial_joints())
 
 
 @functools.cache
@@ -65,6 +75,32 @@ def initial_configuration(name: str) -> torch.Tensor:
         solutions.append((x, float((embodiment.tcp_pose(x)[0] - goal).norm())))
     (exact, exact_error), (flipped, flipped_error) = solutions
     return exact if exact_error <= flipped_error + JAW_FLIP_GAIN else flipped
+
+
+@functools.cache
+def _start_decoder(name: str):
+    # the goal already carries the initial configuration's jaw turn: no second flip by pi
+    return make_decoder(load_embodiment(name), "eef", config=DecoderConfig(symmetric_jaw=False))
+
+
+def start_configuration(name: str, q_panda: np.ndarray) -> torch.Tensor:
+    """Arm coordinates (dof,) of embodiment ``name`` at the start of a trial whose Panda starts at arm
+    joints ``q_panda``: the TCP moves from ``initial_configuration`` as the Panda's TCP moves from its
+    initial joints to ``q_panda`` (so a start the arm reached exactly is the Panda's TCP pose, and a
+    start it could not reach keeps its offset in the TCP frame). Base frame of the mounted arm."""
+    embodiment = load_embodiment(name)
+    x0 = initial_configuration(name)
+    mount = mount_transform(embodiment)
+    p0, R0 = embodiment.tcp_pose(x0)
+    T_panda_start = mount * Pose.of(p0.numpy(), R0.numpy())  # the arm's initial TCP, Panda base frame
+    T_goal = mount.inverse() * panda_tcp(q_panda) * panda_initial_tcp().inverse() * T_panda_start
+    decoder = _start_decoder(name)
+    target = decoder.targets.from_pose(torch.from_numpy(T_goal.pos), torch.from_numpy(T_goal.matrix()[:3, :3]))
+    result = decoder.decode_target(target, x0, x0, bound_velocity=False)
+    if not result.reached:  # other seeds, but only a start that reaches the goal replaces the nearest one
+        alternative = decoder.initialize_target(target, x0)
+        result = alternative if alternative.reached else result
+    return result.x
 
 
 def _panda_offsets() -> dict:

@@ -140,7 +140,7 @@ def test_dataset_frame_0_is_the_envs_reset_of_its_paired_trial_in_the_same_rende
     demo = read_demo(demos, "demo_0")
     env = LiberoCross10Env("panda", select_tasks(TASK)[0], action_type="skeleton", observation_height=SIZE,
                            observation_width=SIZE, hard_reset=False, trial=demo.init_state_index or 0)
-    obs, _ = env.reset()
+    obs, _ = env.reset(seed=demo.scene_seed)  # the demo went through the eef interface: both settle as LIBERO does
     env.close()
     frame = canonical[0]
     assert np.abs(obs["skeleton_state"] - frame["observation.state"].numpy()).max() < 1e-5

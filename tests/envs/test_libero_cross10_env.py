@@ -10,6 +10,9 @@ import pytest
 from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT, target_embodiment_names
 from lerobot_skelwam.envs.cross10_tasks import TRIALS_PER_TASK, all_tasks, select_tasks
 from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
+from lerobot_skelwam.envs.libero_robots import initial_configuration, panda_initial_tcp, panda_tcp
+from lerobot_skelwam.envs.libero_scene import RobotBlock, panda_arm_joints
+from lerobot_skelwam.envs.robosuite_models import Pose, mount_transform
 
 HOLD_STEPS = 20  # 1 s at 20 Hz
 
@@ -21,32 +24,57 @@ def _env(robot, task_key, action_type="native", **kw):
 def _hold_drift(env, action_type):
     p0, _ = env.tcp_pose_world()
     x0 = env.measured_configuration().numpy()
-    hold = np.concatenate([x0, [1.0]]) if action_type == "native" else np.array([0, 0, 0, 0, 0, 0, -1.0])
+    hold = np.concatenate([x0, [1.0]]) if action_type == "native" else np.zeros(7)  # a zero delta, the jaw held
     for _ in range(HOLD_STEPS):
         env.step(hold)
     return float(np.linalg.norm(env.tcp_pose_world()[0] - p0))
 
 
+def _start_offset(env, q_panda) -> tuple[float, float]:
+    """Position (m) and rotation (rad) gap between the arm's TCP and where ``start_configuration`` puts
+    it: the Panda's TCP at ``q_panda`` carrying the offset of the arm's initial configuration."""
+    name = env.robot
+    if name == SOURCE_EMBODIMENT:
+        goal = panda_tcp(q_panda)
+    else:
+        e = env.embodiment
+        p0, R0 = e.tcp_pose(initial_configuration(name))
+        goal = mount_transform(e).inverse() * panda_tcp(q_panda) * panda_initial_tcp().inverse() * mount_transform(e) * Pose.of(p0.numpy(), R0.numpy())
+    p, R = env.embodiment.tcp_pose(env.measured_configuration())
+    R_goal = goal.matrix()[:3, :3]
+    angle = np.arccos(np.clip((np.trace(R.numpy().T @ R_goal) - 1) / 2, -1, 1))
+    return float(np.linalg.norm(p.numpy() - goal.pos)), float(angle)
+
+
+# metres, radians from the start pose: the continuum arm's mount puts the Panda's start at its bend
+# limits, so some trials' starts are only as near as its limits allow
+START_TOLERANCE = {"feagine_a03": (0.04, 0.12)}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("task", [t.key for t in all_tasks()])
 def test_every_target_builds_resets_from_every_paired_init_and_holds(task):
-    """Per task: the Panda and every target reset from the ten paired inits (objects and fixtures at
-    the Panda's poses, arm at its own initial configuration), then hold still for 1 s."""
+    """Per task: the Panda and every target reset from the ten paired inits: objects and fixtures at the
+    Panda's poses, the Panda at the init state's joints and every target with its TCP where the Panda's
+    is (as its initial configuration reached it); then each holds still for 1 s."""
     reference = None
     for robot in [SOURCE_EMBODIMENT, *target_embodiment_names()]:
         env = _env(robot, task, num_steps_wait=0, hard_reset=False)
         try:
-            poses, starts = [], []
+            poses = []
             for trial in range(TRIALS_PER_TASK):
                 obs, info = env.reset()
                 assert info["trial"] == trial and np.isfinite(obs["skeleton_state"]).all(), robot
                 poses.append(_object_qpos(env))
-                starts.append(env.tcp_pose_world()[0])
+                block = RobotBlock.of(env.sim.model._model, env.scene.robots[0])
+                q_panda = panda_arm_joints(np.asarray(env._init_states[trial]), env.sim.model._model, block)
+                gap, angle = _start_offset(env, q_panda)
+                max_gap, max_angle = START_TOLERANCE.get(robot, (2e-3, 0.02))
+                assert gap < max_gap and angle < max_angle, f"{robot} trial {trial}: starts {1e3 * gap:.1f} mm, {angle:.3f} rad from the Panda's TCP"
             reference = reference or poses
             for trial, (mine, panda) in enumerate(zip(poses, reference)):
                 assert mine.keys() == panda.keys(), robot
                 assert max(np.abs(mine[k] - panda[k]).max() for k in panda) < 1e-9, f"{robot} trial {trial}: objects differ from the Panda's"
-            assert np.ptp(np.array(starts), axis=0).max() < 1e-6, f"{robot}: the arm does not restart at its initial configuration"
             env.num_steps_wait = 10  # LIBERO's settling steps, then hold for 1 s
             env.reset()
             drift = _hold_drift(env, "native")
@@ -55,27 +83,52 @@ def test_every_target_builds_resets_from_every_paired_init_and_holds(task):
             env.close()
 
 
-# world-axis EEF commands each arm can follow from its start: back towards its base (-x) and up (+z);
-# the continuum arm starts on its bend limits (the Panda's start is at the edge of its workspace): up only
-EEF_DIRECTIONS = {r: ((0, -1.0), (2, 1.0)) for r in target_embodiment_names()} | {"feagine_a03": ((2, 1.0),)}
-MAX_CROSS_RATIO = 0.7  # sideways / along the command, i.e. within 35 degrees of the commanded direction
+PROBE_AXIS, PROBE_ACTION, PROBE_STEPS = 2, 0.5, 10  # +z at half of LIBERO's scale (0.025 m per step) for 0.5 s
+PROBE_TOLERANCE = 0.2  # of the Panda's displacement under LIBERO's OSC
+
+
+def _probe(env) -> tuple[np.ndarray, list]:
+    """TCP displacement (world, m) after the probe from the start, and each step's decode status."""
+    p0, _ = env.tcp_pose_world()
+    action = np.zeros(7)
+    action[PROBE_AXIS] = PROBE_ACTION
+    statuses = [env.step(action)[4].get("decode_status") for _ in range(PROBE_STEPS)]
+    return env.tcp_pose_world()[0] - p0, statuses
+
+
+@pytest.fixture(scope="module")
+def panda_probe():
+    env = _env(SOURCE_EMBODIMENT, "cross_spatial_0", "eef")
+    try:
+        env.reset()
+        return _probe(env)[0]
+    finally:
+        env.close()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("robot", target_embodiment_names())
-def test_zero_eef_delta_holds_and_eef_moves_in_the_commanded_direction(robot):
+def test_eef_actions_mean_on_every_arm_what_osc_makes_them_mean_on_the_panda(robot, panda_probe):
+    """LIBERO's 7-D action on a target arm: a zero delta holds (with a zero gripper command holding the
+    jaw), and a +z probe moves the TCP as LIBERO's OSC_POSE moves the Panda's, within 20%."""
     env = _env(robot, "cross_spatial_0", "eef")
     try:
         env.reset()
         assert _hold_drift(env, "eef") < 2e-3
-        for axis, sign in EEF_DIRECTIONS[robot]:  # 10 steps at 0.4 of LIBERO's 0.05 m per step
-            p0, _ = env.tcp_pose_world()
-            action = np.array([0, 0, 0, 0, 0, 0, -1.0])
-            action[axis] = 0.4 * sign
-            for _ in range(10):
-                env.step(action)
-            d = (env.tcp_pose_world()[0] - p0) * sign
-            assert d[axis] > 0.03 and np.abs(np.delete(d, axis)).max() < MAX_CROSS_RATIO * d[axis], f"axis {axis}: moved {d}"
+        d, statuses = _probe(env)
+        along, reference = d[PROBE_AXIS], panda_probe[PROBE_AXIS]
+        assert abs(along / reference - 1) < PROBE_TOLERANCE, f"moved {1e3 * along:.1f} mm, the Panda {1e3 * reference:.1f} mm"
+        assert np.abs(np.delete(d, PROBE_AXIS)).max() < PROBE_TOLERANCE * reference, f"moved {d}"
+        assert statuses.count("reached") >= PROBE_STEPS - 2, statuses  # every step reports its IK outcome
+        fingers_open = env._finger_state(env.sim.data.qpos, "pos")
+        for _ in range(10):
+            env.step(np.array([0, 0, 0, 0, 0, 0, 1.0]))  # close
+        fingers_closed = env._finger_state(env.sim.data.qpos, "pos")
+        for _ in range(5):
+            obs, *_ = env.step(np.zeros(7))  # 0 holds: the jaw does not open again
+        fingers = env._finger_state(env.sim.data.qpos, "pos")
+        assert obs["skeleton_state"][-1] == -1.0
+        assert np.linalg.norm(fingers - fingers_open) >= np.linalg.norm(fingers_closed - fingers_open) - 1e-3 > 5e-3
     finally:
         env.close()
 

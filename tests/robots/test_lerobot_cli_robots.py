@@ -121,7 +121,7 @@ def test_lerobot_rollout_skelwam_on_simulated_feagine_a03(tiny_checkpoint):
     port = _free_port()
     stats = _rollout(tiny_checkpoint, "--robot.type=feagine_a03", f"--robot.sim_camera_port={port}",
                      "--robot.sim_camera_fps=2", f"--robot.cameras={zmq_cameras(port, fps=2)}", duration=18)
-    assert stats["actions"] >= 24
+    assert stats["actions"] > SkelWAMConfig().n_action_steps  # it ran past the first chunk: replanned (however fast the machine)
     assert sum(v for k, v in stats.items() if k.startswith("decode_")) == stats["actions"]  # every one decoded by PCC
 
 
@@ -131,5 +131,5 @@ def test_lerobot_rollout_skelwam_on_simulated_jaka_mini2(tiny_checkpoint):
         stats = _rollout(tiny_checkpoint, "--robot.type=jaka_mini2", "--robot.host=127.0.0.1",
                          f"--robot.command_port={ports['command_port']}", f"--robot.state_port={ports['state_port']}",
                          f"--robot.cameras={zmq_cameras(ports['camera_port'], fps=5)}", duration=8)
-    assert stats["actions"] >= 24
+    assert stats["actions"] > SkelWAMConfig().n_action_steps  # it ran past the first chunk: replanned
     assert sum(v for k, v in stats.items() if k.startswith("decode_")) == stats["actions"]  # every one decoded by Placo
