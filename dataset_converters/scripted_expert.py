@@ -43,13 +43,9 @@ GOAL_LEAD = 0.05  # metres: the furthest the expert's goal runs ahead of the TCP
 
 
 def _towards(p: np.ndarray, goal: np.ndarray, step: float) -> np.ndarray:
+    """``p`` moved towards ``goal`` by at most ``step`` (metres)."""
     d = goal - p
     return p + d * min(1.0, step / max(float(np.linalg.norm(d)), 1e-12))
-
-
-def _lead(p_now: np.ndarray, p_goal: np.ndarray, lead: float) -> np.ndarray:
-    d = p_goal - p_now
-    return p_now + d * min(1.0, lead / max(float(np.linalg.norm(d)), 1e-12))
 
 
 def _axis_angle(R: np.ndarray) -> np.ndarray:
@@ -235,7 +231,7 @@ class ScriptedExpert:
             p_now, R_now = env.tcp_pose_world()
             if w is not None:
                 grip = w.grip
-                p_goal = _lead(p_now, _towards(p_goal, w.p, w.speed), GOAL_LEAD)
+                p_goal = _towards(p_now, _towards(p_goal, w.p, w.speed), GOAL_LEAD)  # along the path, within the lead
                 R_goal = _rotate_towards(R_goal, tcp_rotation(w.yaw, w.tilt), self.rotation_speed)
             # OSC_POSE's goal is the TCP plus the delta: the delta to the expert's goal (clipped at 1 = 5 cm)
             action = np.clip(np.concatenate([(p_goal - p_now) / LIBERO_DPOS, _axis_angle(R_goal @ R_now.T) / LIBERO_DROT, [grip]]), -1, 1)
