@@ -1,11 +1,18 @@
-"""Decoder speed and quality per embodiment: full (TCP + posture + continuity), EEF-only, PCC.
+"""Decoder speed and quality per embodiment: full (TCP + posture + continuity), EEF-only, PCC; then
+the skeleton interface (``SkeletonInterface``) per control tick, with time scaling.
 
     python benchmarks/bench_decoders.py [--states 100]
 
 Each embodiment decodes a smooth path of its own (canonical states from FK of a joint-space path
 between home and a random nearby configuration), state after state, warm-started, as a policy's
 chunks are executed. Targets (2-core CPU): median <= 2 ms and p95 <= 10 ms per state for every
-rigid arm, <= 5 ms per state (median) for the PCC decoder.
+rigid arm, <= 5 ms per state (median) for the PCC decoder. The interface runs a path of 12 states
+to a goal up to 1.2 rad away per joint, faster than the arm's velocity limits allow in one 50 ms
+period (an arm that follows its targets exactly), so it time-scales: it prints the time per control tick (the
+decodes of the state and of its interpolated states, over the periods they take), the mean
+slow-down, and the share of states a velocity bound still held back. A slowed state costs a
+bounded decode, an unbounded one (how many periods it needs) and one per period. Target: a tick
+median within a fifth of the 50 ms period on a rigid arm (10 ms), half of it on the PCC arm (25 ms).
 """
 
 from __future__ import annotations
@@ -18,15 +25,21 @@ import numpy as np
 import torch
 
 from lerobot_skelwam.decoders import make_decoder
+from lerobot_skelwam.decoders.skeleton_interface import DEFAULT_MAX_SLOWDOWN, SkeletonInterface
 from lerobot_skelwam.embodiments import embodiment_names, load_embodiment
+from lerobot_skelwam.skeleton import TaskFrame
 
 PREFIX = 10  # states executed per chunk
+CONTROL_DT = 0.05  # s, LIBERO-Cross10's control period
+INTERFACE_STATES, INTERFACE_SPREAD = 12, 2.4  # the interface's path: 12 states to a goal within +-1.2 rad
 TARGET_RIGID_MEDIAN_MS, TARGET_RIGID_P95_MS, TARGET_PCC_MEDIAN_MS = 2.0, 10.0, 5.0
+TARGET_TICK_RIGID_MS, TARGET_TICK_PCC_MS = 10.0, 25.0  # interface: median ms per control tick
 
 
-def smooth_path(e, n: int, seed: int) -> torch.Tensor:
+def smooth_path(e, n: int, seed: int, spread: float = 0.8) -> torch.Tensor:
+    """n configurations from home to a random goal within +-spread/2 rad of it (cosine profile)."""
     g = torch.Generator().manual_seed(seed)
-    goal = e.clip_to_limits(e.home + (torch.rand(e.dof, generator=g, dtype=torch.float64) - 0.5) * 0.8)
+    goal = e.clip_to_limits(e.home + (torch.rand(e.dof, generator=g, dtype=torch.float64) - 0.5) * spread)
     s = (1 - torch.cos(torch.linspace(0, math.pi, n, dtype=torch.float64))) / 2
     return e.home + s[:, None] * (goal - e.home)
 
@@ -63,6 +76,34 @@ def main() -> None:
             residual = np.mean([r.centerline_residual for r in results])
             print(f"{name:<14} {label:<8} {median:>9.2f} {p95:>7.2f} {np.median(prefix):>12.1f} {reached:>7.2f} {residual:>10.4f}  {'ok' if ok else 'MISSED'}")
     print(f"targets: rigid median <= {TARGET_RIGID_MEDIAN_MS} ms and p95 <= {TARGET_RIGID_P95_MS} ms per state; PCC median <= {TARGET_PCC_MEDIAN_MS} ms")
+    print()
+    print(f"skeleton interface, {CONTROL_DT * 1e3:.0f} ms period, max slow-down {DEFAULT_MAX_SLOWDOWN}, "
+          f"{INTERFACE_STATES} states to a goal within +-{INTERFACE_SPREAD / 2} rad:")
+    print(f"{'embodiment':<14} {'tick median ms':>14} {'tick p95 ms':>11} {'slow-down':>9} {'still bound':>11}  target")
+    for name in embodiment_names():
+        e = load_embodiment(name)
+        z = e.canonical_state(smooth_path(e, INTERFACE_STATES, seed=0, spread=INTERFACE_SPREAD), 1.0)
+        interface = SkeletonInterface(e, TaskFrame(), CONTROL_DT)
+        x = e.home.clone()
+        interface.reset(x)
+        ticks, bound = [], 0
+
+        def apply(x_target, _jaw):
+            nonlocal x
+            x = x_target
+
+        for zi in z:
+            t0 = time.perf_counter()
+            step = interface.command(zi, lambda: x, apply)
+            ticks += [(time.perf_counter() - t0) * 1e3 / step.slowdown] * step.slowdown
+            bound += step.velocity_limited
+        steps = len(z)
+        median, p95 = float(np.median(ticks)), float(np.percentile(ticks, 95))
+        ok = median <= (TARGET_TICK_PCC_MS if e.group == "continuum" else TARGET_TICK_RIGID_MS)
+        if not ok:
+            missed.append(f"{name}/interface")
+        print(f"{name:<14} {median:>14.2f} {p95:>11.2f} {len(ticks) / steps:>9.2f} {bound / steps:>11.2f}  {'ok' if ok else 'MISSED'}")
+    print(f"interface targets: tick median <= {TARGET_TICK_RIGID_MS} ms rigid, <= {TARGET_TICK_PCC_MS} ms PCC")
     print("all targets met" if not missed else f"targets missed: {', '.join(missed)}")
 
 

@@ -85,12 +85,17 @@ def deployment_timing(robot: str, ticks: int) -> None:
     deployment = SkeletonDeployment(embodiment, cell_calibration, control_dt=0.1)
     deployment.reset(x)
     observe, command = [], []
+
+    def apply(x_target, _jaw) -> None:  # the arm follows exactly
+        nonlocal x
+        x = x_target.numpy()
+
     for _ in range(ticks):
         t = time.perf_counter()
         obs = deployment.observe(x, 1.0, frames)
         observe.append(time.perf_counter() - t)
         t = time.perf_counter()
-        x, _ = deployment.command({k: obs[k] for k in SKELETON_KEYS}, x)
+        deployment.command({k: obs[k] for k in SKELETON_KEYS}, lambda: x, apply)
         command.append(time.perf_counter() - t)
     cell.close()
     o, c = 1e3 * np.array(observe[1:]), 1e3 * np.array(command[1:])

@@ -18,7 +18,8 @@ and wrist views, and z comes from the recorded joints by FK, with the jaw comman
 
 Every input is checked before anything is written; validation takes the last ``val_fraction``
 of each task's demos (the paper: 20 of 467). Both datasets record the render profile of their images
-(``meta/skelwam.json`` ``render_profile``; evaluation must render with the same one).
+(``meta/skelwam.json`` ``render_profile``; evaluation must render with the same one) and each
+episode's paired trial (``paired_trials``: the init state and fixture seed it was recorded in).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from lerobot_skelwam.envs.cross10_tasks import Cross10Task, all_tasks, task_file
 from lerobot_skelwam.envs.libero_conventions import held_jaw
 from lerobot_skelwam.envs.libero_cross10 import AGENT_VIEW, WRIST_VIEW, LiberoCross10Env, libero_policy_image
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW, NATIVE_EXTERNAL_VIEW, NATIVE_WRIST_VIEW
-from lerobot_skelwam.dataset_metadata import RENDER_PROFILE_KEY
+from lerobot_skelwam.dataset_metadata import PAIRED_TRIALS_KEY, RENDER_PROFILE_KEY
 from lerobot_skelwam.vision.render_profile import DEFAULT_RENDER_PROFILE, RENDER_PROFILES, render_profile
 
 from .canonical_dataset import (
@@ -64,6 +65,7 @@ class SourceDemo:
     path: Path
     name: str
     task: Cross10Task
+    paired_trial: dict  # init_state_index and scene_seed of the demo's scene (PAIRED_TRIALS_KEY)
 
 
 def task_for_language(language: str, path: Path) -> Cross10Task:
@@ -96,7 +98,8 @@ def collect(paths: list[Path]) -> list[SourceDemo]:
                 demo = read_demo(path, name)
                 if demo.obs["joint_states"].shape[1] != 7:
                     raise ConversionError(f"{path}:{name}: joint_states has {demo.obs['joint_states'].shape[1]} columns, the Panda 7")
-                demos.append(SourceDemo(f"{path.name}:{name}", path, name, task))
+                trial = {"init_state_index": demo.init_state_index or 0, "scene_seed": demo.scene_seed}
+                demos.append(SourceDemo(f"{path.name}:{name}", path, name, task, trial))
         except DemoFileError as err:
             raise ConversionError(str(err)) from err
     if not demos:
@@ -178,7 +181,8 @@ def convert(paths: list[Path], output_dir: Path, repo_id: str = "local/skelwam_l
         for env in envs.values():
             env.close()
     text = card_texts(profile)
-    return {name: writer.finish(n_train, text[name], TAGS, {RENDER_PROFILE_KEY: profile}) for name, writer in writers.items()}
+    metadata = {RENDER_PROFILE_KEY: profile, PAIRED_TRIALS_KEY: [sources[k].paired_trial for k in order]}
+    return {name: writer.finish(n_train, text[name], TAGS, metadata) for name, writer in writers.items()}
 
 
 def card_texts(profile: str = DEFAULT_RENDER_PROFILE) -> dict[str, str]:

@@ -11,13 +11,15 @@ book, a closed-gripper push in two axis-aligned legs for the plate.
 Only successful episodes are kept. Episode k of a task starts from paired trial
 ``first_trial + k``; every file records its trial per demo (``init_state_index``) so a converter
 can replay it in the same scene. Supported goals: ``on(bowl, plate)``, ``in(object, region)``
-(cans and bottles into the basket, the book into the caddy) and ``on(plate, table region)``;
-goals of several predicates (LIBERO-10's two moka pots and the stove) raise ``UnsupportedTask``.
+(cans and bottles into the basket, the book into the caddy), ``on(plate, table region)``, and
+several objects on one region side by side (LIBERO-10's two moka pots on the stove, which starts
+switched on); other goals raise ``UnsupportedTask``.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -118,12 +120,18 @@ class ScriptedExpert:
 
     # ---- strategies ------------------------------------------------------------------------------
     def plan(self) -> list:
-        """Waypoints, or callables returning waypoints that are planned when the expert reaches them."""
-        goals = self.env.scene.parsed_problem["goal_state"]
-        if len(goals) != 1:
-            raise UnsupportedTask(f"{self.task.key}: {len(goals)} goal predicates {goals}; the expert plans one")
-        predicate, obj, target = goals[0]
+        """Waypoints, or callables returning waypoints that are planned when the expert reaches them.
+        Predicates the scene satisfies from the start (LIBERO-10's stove is already on) need no plan;
+        several objects on one region are placed side by side, one slot each."""
         scene = self.env.scene
+        goals = [g for g in scene.parsed_problem["goal_state"] if not scene._eval_predicate(g)]
+        regions = {g[2] for g in goals if len(g) == 3}
+        if len(goals) > 1 and all(g[0] == "on" and len(g) == 3 for g in goals) and len(regions) == 1 and regions <= set(scene.object_sites_dict):
+            return self._side_by_side([g[1] for g in goals], regions.pop())
+        if len(goals) != 1 or len(goals[0]) != 3:
+            raise UnsupportedTask(f"{self.task.key}: goal predicates {goals}; the expert plans one binary predicate, or several "
+                                  "objects on one region")
+        predicate, obj, target = goals[0]
         if predicate == "on" and "bowl" in obj and target in scene.objects_dict:
             return self._bowl_onto(obj, target)
         if predicate == "in" and target in scene.object_sites_dict and obj in scene.objects_dict:
@@ -160,17 +168,38 @@ class ScriptedExpert:
         carry = max(grasp[2], release[2]) + 0.12
         return self._pick(grasp, 0.0, carry - grasp[2]) + self._place(release, 0.0, carry)
 
-    def _drop_into(self, obj: str, region: str) -> list[Waypoint]:
+    def _drop_into(self, obj: str, region: str, offset: np.ndarray | None = None, clearance: float = 0.08,
+                   depth: float | None = None) -> list[Waypoint]:
+        """Grasp across the thinner side at the bounds' centre (with ``offset``, m, in the region: at
+        the body's origin, whose bounds a handle may widen), ``depth`` below the top (default 3.5 cm,
+        at most 40% of the height), carry ``clearance`` above the release."""
         lo, hi = self._bounds(obj)
-        centre = 0.5 * (lo + hi)
+        centre = 0.5 * (lo + hi) if offset is None else self._origin(obj)
         size = hi - lo
         yaw = 0.0 if size[1] <= size[0] else np.pi / 2  # close across the thinner side
-        grasp = np.array([centre[0], centre[1], hi[2] - min(0.035, 0.4 * size[2])])
+        grasp = np.array([centre[0], centre[1], hi[2] - (min(0.035, 0.4 * size[2]) if depth is None else depth)])
         site, half = self._site(region)
         height = grasp[2] - lo[2]
-        release = np.array([site[0], site[1], site[2] + half[2] + 0.02 + height])
-        carry = release[2] + 0.08
+        release = np.array([site[0], site[1], site[2] + half[2] + 0.02 + height]) + (0.0 if offset is None else offset)
+        carry = max(release[2], grasp[2]) + clearance
         return self._pick(grasp, yaw, carry - grasp[2]) + self._place(release, yaw, carry)
+
+    def _side_by_side(self, objects: list[str], region: str) -> list:
+        """Top-down grasps across each object's thinner side at its body's origin, 1.5 cm below its top
+        (a moka pot's body is as wide as the open jaw: the fingers close on its lid), placed in slots along
+        the region's x axis (ordered by the objects' x, so no carried object passes over a placed one
+        on its side), the farthest object first, carried 22 cm above its release so that it clears
+        the ones placed; each planned when it starts."""
+        _, half = self._site(region)
+        offsets = np.linspace(-0.6 * half[0], 0.6 * half[0], len(objects))
+        slots = dict(zip(sorted(objects, key=lambda o: self._origin(o)[0]), offsets))
+        site = self._site(region)[0]
+        order = sorted(objects, key=lambda o: -np.linalg.norm(self._origin(o)[:2] - site[:2]))
+        return [functools.partial(self._drop_into, obj, region, np.array([slots[obj], 0.0, 0.0]), 0.22, 0.015) for obj in order]
+
+    def _origin(self, name: str) -> np.ndarray:
+        scene = self.env.scene
+        return self.env.sim.data._data.xpos[self.env.sim.model._model.body(scene.objects_dict[name].root_body).id].copy()
 
     def _push_onto(self, plate: str, region: str) -> list:
         """Push the plate with the closed jaw in two axis-aligned legs (y, then x), each planned from

@@ -13,6 +13,9 @@ from pathlib import Path
 
 METADATA_FILE = Path("meta") / "skelwam.json"
 RENDER_PROFILE_KEY = "render_profile"  # the render profile of the dataset's images (also a SkelWAM config field)
+# per episode, in episode order: the LIBERO-Cross10 paired trial it was recorded in,
+# {"init_state_index": j, "scene_seed": s} (LiberoCross10Env trial j, reset(seed=s))
+PAIRED_TRIALS_KEY = "paired_trials"
 
 
 def read_dataset_metadata(dataset_root: str | Path) -> dict:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import math
 
 import torch
 
@@ -13,7 +14,29 @@ from .result import DecodeResult, DecodeStatus
 from .target import SkeletonTarget, TargetMapper
 
 LIMIT_ACTIVE = 1e-6  # radians; a coordinate this close to a bound counts as on it
+SEED_TABLE_SIZE = 8192  # random configurations whose TCP poses seed ``initialize``
+NEAREST_SEEDS = 8
+SEED_ORIENTATION_WEIGHT = 0.1  # metres per unit of (1 - cos angle) when ranking seeds
+PI_TURN_BAND = 0.05  # rad: a result this close to a half turn from its target is decoded again from a step away
+ESCAPE_STEP = 0.2  # rad per coordinate, alternating in sign
 _RZ_PI = torch.diag(torch.tensor([-1.0, -1.0, 1.0], dtype=torch.float64))
+
+
+def _within(x: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
+    """``x`` (NaN as 0) clamped into the box ``bounds`` (dof, 2)."""
+    x = torch.nan_to_num(x.to(torch.float64), nan=0.0)
+    return torch.maximum(torch.minimum(x, bounds[:, 1]), bounds[:, 0])
+
+
+def _escape_step(x: torch.Tensor) -> torch.Tensor:
+    """A step of ``ESCAPE_STEP`` on every coordinate, alternating in sign (off a stationary point)."""
+    signs = torch.ones_like(x)
+    signs[1::2] = -1.0
+    return ESCAPE_STEP * signs
+
+
+def _tcp_error(result: DecodeResult) -> tuple[float, float]:
+    return result.tcp_position_error, result.tcp_orientation_error
 
 
 class Decoder(abc.ABC):
@@ -44,12 +67,14 @@ class Decoder(abc.ABC):
         x_init = embodiment.home if x_init is None else embodiment.check_configuration(torch.as_tensor(x_init, dtype=torch.float64))
         self.targets = TargetMapper(task_frame or TaskFrame(), T, float(embodiment.centerline_length(x_init)))
         self._limits = embodiment.position_limits
+        self._seed_table = None  # (configurations, TCP positions, TCP rotations), built at the first initialize
 
     # ---- public API ---------------------------------------------------------------------------
-    def decode_state(self, z, x_current, x_prev=None) -> DecodeResult:
+    def decode_state(self, z, x_current, x_prev=None, bound_velocity: bool = True) -> DecodeResult:
         """One canonical state z (25,) from the measured configuration ``x_current``.
-        ``x_prev`` (default ``x_current``) is the previous command the continuity term refers to."""
-        return self.decode_target(self.targets.from_state(z), x_current, x_prev)
+        ``x_prev`` (default ``x_current``) is the previous command the continuity term (and the
+        velocity bound) refers to."""
+        return self.decode_target(self.targets.from_state(z), x_current, x_prev, bound_velocity)
 
     def decode_pose(self, p_world_tcp, R_world_tcp, x_current, x_prev=None) -> DecodeResult:
         """A world-frame TCP pose alone (EEF-IK)."""
@@ -75,15 +100,18 @@ class Decoder(abc.ABC):
         return self.initialize_target(self.targets.from_state(z), x_preferred, num_seeds, seed)
 
     def initialize_target(self, target: SkeletonTarget, x_preferred=None, num_seeds: int = 16, seed: int = 0) -> DecodeResult:
-        """``initialize`` for a target already mapped (e.g. ``self.targets.from_pose(...)``)."""
+        """``initialize`` for a target already mapped (e.g. ``self.targets.from_pose(...)``). Besides the
+        random starts it tries the ``NEAREST_SEEDS`` configurations of a fixed table of random ones
+        whose TCP poses lie nearest the target's."""
         e = self.embodiment
         x_preferred = e.home if x_preferred is None else e.check_configuration(torch.as_tensor(x_preferred, dtype=torch.float64))
-        starts = torch.cat([x_preferred[None], e.random_configurations(num_seeds, torch.Generator().manual_seed(seed))])
+        starts = torch.cat([x_preferred[None], self._nearest_seeds(target),
+                            e.random_configurations(num_seeds, torch.Generator().manual_seed(seed))])
         results = [self.decode_target(target, x0, x_preferred, bound_velocity=False) for x0 in starts]
         reached = [r for r in results if r.reached]
         if reached:
             return min(reached, key=lambda r: float((r.x - x_preferred).norm()))
-        return min(results, key=lambda r: (r.tcp_position_error, r.tcp_orientation_error))
+        return min(results, key=_tcp_error)
 
     def decode_target(self, target: SkeletonTarget, x_current, x_prev=None, bound_velocity: bool = True) -> DecodeResult:
         """Decode a base-frame target. ``bound_velocity=False`` skips the per-state velocity bound (resets)."""
@@ -99,21 +127,55 @@ class Decoder(abc.ABC):
             bounds[:, 0] = torch.maximum(bounds[:, 0], x_prev - max_step)
             bounds[:, 1] = torch.minimum(bounds[:, 1], x_prev + max_step)
             bounds[:, 0] = torch.minimum(bounds[:, 0], bounds[:, 1])  # x_prev itself outside the limits
-        x_start = torch.maximum(torch.minimum(x_current, bounds[:, 1]), bounds[:, 0])
-        x, iterations = self._solve(target, x_start, x_prev, self.use_body and target.points_base is not None, bounds)
-        x = torch.nan_to_num(x.to(torch.float64), nan=0.0)
-        x = torch.maximum(torch.minimum(x, bounds[:, 1]), bounds[:, 0])
-        pos_err, ori_err, residual = self._errors(target, x)
+        use_body = self.use_body and target.points_base is not None
+        x, iterations = self._solve(target, _within(x_current, bounds), x_prev, use_body, bounds)
+        x = _within(x, bounds)
+        errors = self._errors(target, x)
+
+        def retry(goal: SkeletonTarget, x_from: torch.Tensor) -> None:  # solve again; keep it if it misses by less
+            nonlocal target, x, errors, iterations
+            x_new, more = self._solve(goal, _within(x_from, bounds), x_prev, use_body, bounds)
+            x_new, iterations = _within(x_new, bounds), iterations + more
+            new_errors = self._errors(goal, x_new)
+            if self._miss(new_errors) < self._miss(errors):
+                target, x, errors = goal, x_new, new_errors
+
+        if errors[1] > math.pi - PI_TURN_BAND:  # a TCP turned by pi is a stationary point of the orientation residual
+            retry(target, x + _escape_step(x))
+        if self.config.symmetric_jaw and not self._reaches(errors):  # the turned grasp: from where the solver ended, then from the start
+            other = SkeletonTarget(target.p_base_tcp, target.R_base_tcp @ _RZ_PI, target.points_base, target.jaw)
+            for x_from in (x, x_current):
+                if not self._reaches(errors):
+                    retry(other, x_from)
+        pos_err, ori_err, residual = errors
         at_bound = torch.stack([(x - bounds[:, 0]) < LIMIT_ACTIVE, (bounds[:, 1] - x) < LIMIT_ACTIVE], dim=1)
         velocity_limited = bool((at_bound & ((bounds - self._limits).abs() > LIMIT_ACTIVE)).any())
-        c = self.config
-        if pos_err <= c.reach_position and ori_err <= c.reach_orientation:
+        if self._reaches(errors):
             status = DecodeStatus.REACHED
         elif bool(at_bound.any()):
             status = DecodeStatus.CLIPPED
         else:
             status = DecodeStatus.UNREACHABLE
         return DecodeResult(x, pos_err, ori_err, residual, iterations, status, velocity_limited)
+
+    def _reaches(self, errors: tuple) -> bool:
+        """TCP position and orientation errors (m, rad, ...) within the reach tolerances."""
+        return errors[0] <= self.config.reach_position and errors[1] <= self.config.reach_orientation
+
+    def _miss(self, errors: tuple) -> float:
+        """How far errors (m, rad, ...) are from reached, in units of the reach tolerances."""
+        return errors[0] / self.config.reach_position + errors[1] / self.config.reach_orientation
+
+    def _nearest_seeds(self, target: SkeletonTarget) -> torch.Tensor:
+        """(NEAREST_SEEDS, dof) table configurations whose TCP pose is nearest the target's (metres,
+        plus ``SEED_ORIENTATION_WEIGHT`` metres per unit of 1 - cos of the rotation angle)."""
+        if self._seed_table is None:
+            x = self.embodiment.random_configurations(SEED_TABLE_SIZE, torch.Generator().manual_seed(SEED_TABLE_SIZE))
+            self._seed_table = (x, *self.embodiment.tcp_pose(x))
+        x, p, R = self._seed_table
+        cos = 0.5 * (torch.einsum("ij,nij->n", target.R_base_tcp.to(R), R) - 1.0)
+        distance = (p - target.p_base_tcp.to(p)).norm(dim=-1) + SEED_ORIENTATION_WEIGHT * (1.0 - cos)
+        return x[distance.argsort()[:NEAREST_SEEDS]].to(torch.float64)
 
     def _nearest_jaw_flip(self, target: SkeletonTarget, x: torch.Tensor) -> SkeletonTarget:
         """A parallel jaw turned by pi about its approach axis grasps the same way: aim for whichever

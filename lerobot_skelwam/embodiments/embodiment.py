@@ -52,6 +52,21 @@ def _quiet_native_stdout():
         os.close(saved)
 
 
+def _coupled_position(model: mujoco.MjModel, joint: int, lead: int, q_lead: float) -> float | None:
+    """Position of ``joint`` that the model's joint equality with ``lead`` gives when ``lead`` is at
+    ``q_lead`` (MuJoCo: q1 - q1_ref = polycoef(q2 - q2_ref)); None without such a constraint."""
+    ref = lambda j: float(model.qpos0[model.jnt_qposadr[j]])  # noqa: E731
+    for i in range(model.neq):
+        if model.eq_type[i] != mujoco.mjtEq.mjEQ_JOINT:
+            continue
+        pair, c = (int(model.eq_obj1id[i]), int(model.eq_obj2id[i])), model.eq_data[i][:5]
+        if pair == (joint, lead):
+            return ref(joint) + float(np.polyval(c[::-1], q_lead - ref(lead)))
+        if pair == (lead, joint) and abs(c[1]) > 1e-12 and not np.any(c[2:]):  # a linear coupling, inverted
+            return ref(joint) + (q_lead - ref(lead) - float(c[0])) / float(c[1])
+    return None
+
+
 def _to_world(T_world_base: torch.Tensor | None, pose: SkeletonPose) -> tuple[torch.Tensor, torch.Tensor]:
     if T_world_base is None:
         return pose.points, pose.R_base_tcp
@@ -219,15 +234,21 @@ class Embodiment(abc.ABC):
             data.qpos[model.jnt_qposadr[model.joint(name).id]] = v
 
     def set_mujoco_jaw(self, model: mujoco.MjModel, data: mujoco.MjData, jaw: float) -> None:
-        """Write jaw state ``jaw`` (-1 closed .. +1 open, linear in the finger joints' ranges) into
-        ``data.qpos`` of a model that contains this arm's gripper."""
+        """Write jaw state ``jaw`` (-1 closed .. +1 open) into ``data.qpos`` of a model that contains
+        this arm's gripper: the first finger joint linear in its range, every other one as the model's
+        joint equality couples it to the first (e.g. ARX L5, ViperX: joint8 = -joint7), else linear in
+        its own range."""
         opening = 0.5 * (float(np.clip(jaw, -1.0, 1.0)) + 1.0)
         if self.config.gripper.open_ctrl != "upper":
             opening = 1.0 - opening
-        for name in self.gripper_joint_names:
-            j = model.joint(name).id
+        ids = [model.joint(name).id for name in self.gripper_joint_names]
+        lo, hi = model.jnt_range[ids[0]]
+        lead = lo + opening * (hi - lo)
+        data.qpos[model.jnt_qposadr[ids[0]]] = lead
+        for j in ids[1:]:
+            coupled = _coupled_position(model, j, ids[0], lead)
             lo, hi = model.jnt_range[j]
-            data.qpos[model.jnt_qposadr[j]] = lo + opening * (hi - lo)
+            data.qpos[model.jnt_qposadr[j]] = lo + opening * (hi - lo) if coupled is None else coupled
 
     # ---- limits -------------------------------------------------------------------------------
     def check_configuration(self, x) -> torch.Tensor:

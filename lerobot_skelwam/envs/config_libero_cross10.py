@@ -24,6 +24,7 @@ from lerobot.processor import PolicyProcessorPipeline
 from lerobot.processor.env_processor import LiberoProcessorStep
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
+from ..decoders.skeleton_interface import DEFAULT_MAX_SLOWDOWN
 from ..skeleton.canonical_state import STATE_DIM
 from ..vision.render_profile import DEFAULT_RENDER_PROFILE, check_render_profile, render_profile
 from .cross10_tasks import select_tasks
@@ -39,6 +40,7 @@ class LiberoCross10EnvConfig(EnvConfig):
     action_type: str = "skeleton"  # native | skeleton | eef
     observation_mode: str = "canonical"  # canonical (external, wrist) | native (camera_name_mapping) | both
     decoder: str = "full"  # skeleton decoding: full (TCP + centerline posture) or eef ("w/o D")
+    max_slowdown: int = DEFAULT_MAX_SLOWDOWN  # skeleton: most control periods one state may take (time scaling)
     trial: int = 0  # first paired trial
     fps: int = 20
     episode_length: int | None = None  # default: LIBERO's per-suite length
@@ -88,6 +90,7 @@ class LiberoCross10EnvConfig(EnvConfig):
             "action_type": self.action_type,
             "observation_mode": self.observation_mode,
             "decoder": self.decoder,
+            "max_slowdown": self.max_slowdown,
             "episode_length": self.episode_length,
             "observation_height": self.observation_height,
             "observation_width": self.observation_width,

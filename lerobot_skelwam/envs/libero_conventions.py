@@ -23,6 +23,7 @@ import torch
 from lerobot.utils.constants import OBS_IMAGES
 
 from ..features import NATIVE_EXTERNAL_VIEW, NATIVE_WRIST_VIEW
+from ..skeleton.canonical_state import jaw_state
 
 # LeRobot's LIBERO camera names (lerobot.envs.libero.LiberoEnv): observation.images.image / image2
 LEROBOT_CAMERA_MAPPING = {"agentview_image": NATIVE_EXTERNAL_VIEW.removeprefix(f"{OBS_IMAGES}."),
@@ -63,7 +64,7 @@ def osc_goal(p_world_tcp: np.ndarray, R_world_tcp: np.ndarray, action: np.ndarra
 
 def held_jaw(gripper_command: float, jaw: float) -> float:
     """The jaw state (+1 open, -1 closed) after LIBERO's gripper command (-1 open, +1 close, 0 holds)."""
-    return jaw if gripper_command == 0 else (1.0 if gripper_command < 0 else -1.0)
+    return jaw_state(-gripper_command, jaw)
 
 
 def libero_axis_angle(quat_xyzw: np.ndarray) -> np.ndarray:

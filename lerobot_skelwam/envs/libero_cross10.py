@@ -12,9 +12,12 @@ after ``env.seed(seed)`` with the reset's ``seed`` (default ``SCENE_SEED + j``),
 Action interfaces (``action_type``):
 - ``native``: arm coordinates (dof: joints, PCC parameters for the continuum arm) then the jaw
   command (+1 open, -1 closed, 0 holds), clipped to the position and velocity limits;
-- ``skeleton``: one 25-D canonical state per step (task frame), decoded by the embodiment's
-  decoder from the measured configuration; the policy's action queue is the receding horizon
-  (SkelWAM executes 10 of its 32 states) and the observed state follows the feedback rule;
+- ``skeleton``: one 25-D canonical state per step (task frame), realised by the arm's
+  ``SkeletonInterface`` (the embodiment's decoder from the measured configuration, time-scaled: a
+  state the arm's velocity limits do not allow in one control period takes up to ``max_slowdown``
+  periods along the same path); the policy's action queue is the receding horizon (SkelWAM
+  executes 10 of its 32 states) and the observed state follows the feedback rule. The episode
+  length counts control periods, so a slowed arm pays for its slowness within LIBERO's horizon;
 - ``eef``: LIBERO's 7-D delta-EEF action (``libero_conventions``). The Panda runs LIBERO's own
   OSC_POSE controller; another arm solves IK for the OSC goal (its current TCP pose plus the delta)
   within its position limits and tracks the joints with OSC's stiffness and damping, so that the
@@ -47,9 +50,9 @@ import torch
 from gymnasium import spaces
 
 from .._assets import use_libero_assets
-from ..decoders import DecoderConfig, make_decoder, next_policy_state
+from ..decoders.skeleton_interface import DEFAULT_MAX_SLOWDOWN, SkeletonInterface
 from ..embodiments import SOURCE_EMBODIMENT, ContinuumEmbodiment, load_embodiment
-from ..skeleton.canonical_state import STATE_DIM
+from ..skeleton.canonical_state import STATE_DIM, jaw_state
 from ..skeleton.task_frame import TaskFrame
 from ..vision import SceneViews
 from ..vision.render_profile import DEFAULT_RENDER_PROFILE
@@ -144,6 +147,7 @@ class LiberoCross10Env(gym.Env):
         num_steps_wait: int = 10,
         control_freq: int = 20,
         decoder: str = "full",
+        max_slowdown: int = DEFAULT_MAX_SLOWDOWN,
         hard_reset: bool = True,
         render_profile: str = DEFAULT_RENDER_PROFILE,
     ):
@@ -161,13 +165,13 @@ class LiberoCross10Env(gym.Env):
         self.cameras, self.num_steps_wait, self.control_freq = cameras, num_steps_wait, control_freq
         self.observation_height, self.observation_width = observation_height, observation_width
         self.camera_name_mapping = camera_name_mapping or DEFAULT_CAMERA_MAPPING
-        self.decoder_kind, self.hard_reset = decoder, hard_reset
+        self.decoder_kind, self.max_slowdown, self.hard_reset = decoder, max_slowdown, hard_reset
         self.is_source = robot == SOURCE_EMBODIMENT
         self.osc = self.is_source and action_type == "eef"  # LIBERO's own controller drives the Panda
         self._max_episode_steps = episode_length or task.episode_length
         files = task_files(task)
         self.task_description, self._bddl, self._init_states = files.language, files.bddl_file, files.init_states
-        self._env = self.decoder = self._views = None
+        self._env = self.interface = self._views = None
         self._resets, self._shown = 0, None  # _shown: (resets, steps) and the external view of that observation
         dof = self.embodiment.dof
         image = spaces.Box(0, 255, (observation_height, observation_width, 3), np.uint8)
@@ -229,9 +233,10 @@ class LiberoCross10Env(gym.Env):
         self._env = env
 
     def _reset_sim(self) -> None:
-        """LIBERO's reset, which builds the robot's controller anew."""
+        """LIBERO's reset, which builds the robot's controller anew (on a target arm one that cancels
+        the arm's own joint damping and friction: ``compensate_joint_dynamics``)."""
         self._env.reset()
-        if self.action_type == "eef" and not self.is_source:
+        if not self.is_source:
             compensate_joint_dynamics(self.scene.robots[0].controller)
 
     @property
@@ -384,18 +389,19 @@ class LiberoCross10Env(gym.Env):
         with self._libero_controller():
             self._libero_obs = self._env.set_init_state(self._start_state(np.asarray(self._init_states[index])))
             self._measure()
-            self._x_command, self._jaw, self._intent = self.measured_configuration(), 1.0, None
+            self._x_command, self._jaw = self.measured_configuration(), 1.0
             self._settle()
         workspace = np.asarray(self._env.env.workspace_offset, dtype=np.float64)
         self.task_frame = TaskFrame.from_position(workspace)
         self.T_world_base = torch.from_numpy(self._T_world_root())
         self._x_command = self.measured_configuration()
-        if self.decoder is None:  # the scene, and so the base pose and task frame, stay fixed across resets
-            config = DecoderConfig(control_dt=1.0 / self.control_freq)
+        if self.interface is None:  # the scene, and so the base pose and task frame, stay fixed across resets
             kind = "eef" if self.action_type == "eef" else self.decoder_kind
             # the centerline length is measured at the arm's fixed initial configuration, whatever the first trial
             x_init = torch.as_tensor(panda_initial_joints()) if self.is_source else initial_configuration(self.robot)
-            self.decoder = make_decoder(self.embodiment, kind, task_frame=self.task_frame, T_world_base=self.T_world_base, config=config, x_init=x_init)
+            self.interface = SkeletonInterface(self.embodiment, self.task_frame, 1.0 / self.control_freq, self.T_world_base,
+                                               kind, x_init, self.max_slowdown)
+        self.interface.reset(self._x_command, self._jaw)
         self._steps = 0
         self._resets += 1
         return self._observation(), {"is_success": False, "trial": self.current_trial, "seed": scene_seed}
@@ -439,29 +445,37 @@ class LiberoCross10Env(gym.Env):
         self._libero_obs, *_ = self._env.step(np.concatenate([delta, [-jaw]]))  # robosuite's gripper: -1 opens
         self._measure()
 
-    def _step_sim(self, action: np.ndarray) -> Any:
-        """One control step of any interface; returns the decode result (None where nothing is decoded)."""
+    @property
+    def decoder(self):
+        """The arm's decoder (its ``SkeletonInterface``'s), from the first reset on."""
+        return None if self.interface is None else self.interface.decoder
+
+    def _step_sim(self, action: np.ndarray) -> tuple[int, dict]:
+        """One action of any interface; returns the control periods it took and its decode facts for ``info``."""
         if self.osc:
             self._libero_obs, *_ = self._env.step(action)
             self._jaw = held_jaw(float(action[6]), self._jaw)
             self._measure()
-            return None
+            return 1, {}
+        if self.action_type == "skeleton":
+            step = self.interface.command(action, self.measured_configuration, self._apply)
+            self._x_command, self._jaw = self.interface.x_command, step.jaw
+            return step.slowdown, {"decode_status": step.status.value, "decode_velocity_limited": step.velocity_limited,
+                                   "decode_slowdown": step.slowdown}
         x, self._jaw, result = self._target_from_action(action)
         self._x_command = x
         self._apply(x, self._jaw)
-        return result
+        facts = {} if result is None else {"decode_status": result.status.value, "decode_velocity_limited": result.velocity_limited}
+        return 1, facts
 
     def _target_from_action(self, action: np.ndarray) -> tuple[torch.Tensor, float, Any]:
-        """Arm coordinates to command, the jaw state after the action, and the decode result."""
+        """``native`` or ``eef`` on a target arm: arm coordinates to command, the jaw state after the
+        action, and the decode result (None for native)."""
         x_now = self.measured_configuration()
         e = self.embodiment
         if self.action_type == "native":
             x = e.clip_step(torch.as_tensor(action[: e.dof], dtype=torch.float64), self._x_command, 1.0 / self.control_freq)
-            return x, held_jaw(-float(action[e.dof]), self._jaw), None
-        if self.action_type == "skeleton":
-            result = self.decoder.decode_state(action, x_now, self._x_command)
-            self._intent = torch.as_tensor(action, dtype=torch.float64)
-            return result.x, held_jaw(-float(action[STATE_DIM - 1]), self._jaw), result
+            return x, jaw_state(float(action[e.dof]), self._jaw), None
         # eef on a target arm: OSC's goal, reached by IK within the position limits; the joint
         # controller's OSC gains then bound how fast the arm gets there, as OSC bounds the Panda
         p_goal, R_goal = osc_goal(*self.tcp_pose_world(), action)
@@ -473,14 +487,11 @@ class LiberoCross10Env(gym.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"{self.action_type} action for {self.robot} has shape {self.action_space.shape}, got {action.shape}")
-        result = self._step_sim(action)
-        self._steps += 1
+        periods, facts = self._step_sim(action)
+        self._steps += periods
         success = bool(self._env.check_success())
         truncated = self._steps >= self._max_episode_steps
-        info = {"is_success": success, "task": self.task, "trial": self.current_trial}
-        if result is not None:
-            info["decode_status"] = result.status.value
-            info["decode_velocity_limited"] = result.velocity_limited
+        info = {"is_success": success, "task": self.task, "trial": self.current_trial, "control_periods": self._steps, **facts}
         return self._observation(), 0.0 if not success else 1.0, success, truncated, info
 
     # ---- observations ------------------------------------------------------------------------
@@ -492,8 +503,7 @@ class LiberoCross10Env(gym.Env):
 
     def _observation(self) -> dict:
         x = self.measured_configuration()
-        measured = self.embodiment.canonical_state(x, self._jaw, self.task_frame, self.T_world_base)
-        policy_state = next_policy_state(measured, self._intent, isinstance(self.embodiment, ContinuumEmbodiment))
+        policy_state = self.interface.policy_state(x, self._jaw)
         p, R = self.tcp_pose_world()
         p_task = self.task_frame.vectors_to_task(torch.from_numpy(p) - self.task_frame.T_world_task[:3, 3]).numpy()
         R_task = self.task_frame.rotation_to_task(torch.from_numpy(R)).numpy()

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 from lerobot.cameras import CameraConfig
 from lerobot.robots import RobotConfig
 
+from ..decoders.skeleton_interface import DEFAULT_MAX_SLOWDOWN
+
 INTERFACES = ("native", "skeleton")
 
 
@@ -22,6 +24,11 @@ class ServoArmConfig(RobotConfig):
     cell_calibration: str | None = None
     decoder: str = "full"  # skeleton interface: "full" (TCP + centerline posture) or "eef"
     canonical_image_size: int = 224  # skeleton interface: side of the square canonical views (pixels)
+    # skeleton interface: seconds between actions (the policy's rate, 1/fps); the decoder bounds an
+    # action's joint step by speed_fraction of the velocity limits over it, and an action that needs
+    # longer is time-scaled over up to max_slowdown such periods
+    control_period_s: float = 0.05
+    max_slowdown: int = DEFAULT_MAX_SLOWDOWN
     # safety
     max_joint_step_rad: float = 0.1  # largest change of the target per action
     speed_fraction: float = 0.5  # streamed set points move at most this fraction of the joint speed limits
@@ -41,3 +48,5 @@ class ServoArmConfig(RobotConfig):
                 raise ValueError(f"interface=skeleton needs cameras named external and wrist; missing {missing}")
         if self.watchdog_timeout_s <= 0 or self.max_joint_step_rad <= 0 or not 0 < self.speed_fraction <= 1:
             raise ValueError("watchdog_timeout_s and max_joint_step_rad must be positive, speed_fraction in (0, 1]")
+        if self.control_period_s <= 0 or self.max_slowdown < 1:
+            raise ValueError(f"control_period_s must be positive and max_slowdown >= 1, got {self.control_period_s} and {self.max_slowdown}")

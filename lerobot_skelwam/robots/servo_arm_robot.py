@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import abc
 import logging
+import time
 from collections import Counter
 
 import numpy as np
@@ -18,6 +19,7 @@ from lerobot.robots import Robot
 from lerobot.utils.errors import DeviceNotConnectedError
 
 from ..embodiments import load_embodiment
+from ..skeleton.canonical_state import JAW_OPEN, jaw_state
 from ..vision import load_calibration
 from .backend import ArmBackend, ArmState
 from .config_servo_arm import ServoArmConfig
@@ -53,6 +55,7 @@ class ServoArmRobot(Robot):
         self._x_command: np.ndarray | None = None
         self._jaw_command: float | None = None
         self._drag = False
+        self._period_start: float | None = None  # when the skeleton interface's last period was streamed
         self.stats: Counter = Counter()  # actions applied, clipped, decoder statuses (skeleton interface)
 
     @abc.abstractmethod
@@ -106,7 +109,7 @@ class ServoArmRobot(Robot):
         self._x_command, self._jaw_command = state.x.copy(), None
         self.streamer = ServoStreamer(self.backend, self.limits, state.x, self.config.watchdog_timeout_s).start()
         if self.deployment is not None:
-            self.deployment.reset(state.x)
+            self.deployment.reset(state.x, state.jaw)
 
     def connect(self, calibrate: bool = True) -> None:
         if self.backend is not None:
@@ -116,8 +119,9 @@ class ServoArmRobot(Robot):
                 raise RobotFault(f"{self} is not calibrated: no motion without a cell calibration (connect with calibrate=True)")
             self.calibrate()
         if self.config.interface == "skeleton":
-            self.deployment = SkeletonDeployment(self.embodiment, self.cell, self.config.canonical_image_size,
-                                                 self.config.decoder)
+            c = self.config
+            self.deployment = SkeletonDeployment(self.embodiment, self.cell, c.control_period_s * c.speed_fraction,
+                                                 c.canonical_image_size, c.decoder, c.max_slowdown)
         backend = self._make_backend()
         backend.connect()
         self.backend = backend
@@ -186,23 +190,39 @@ class ServoArmRobot(Robot):
         if self._drag:
             return action  # drag teaching: the hand moves the arm, the actions are the measured joints
         if self.deployment is not None:
-            x, jaw = self.deployment.command(action, state.x)
-        else:
-            missing = [k for k in (*self.joint_keys, JAW_KEY) if k not in action]
-            if missing:
-                raise KeyError(f"{self} action lacks {missing}")
-            x, jaw = np.array([float(action[k]) for k in self.joint_keys]), float(action[JAW_KEY])
-        safe, clipped = self.limits.clamp(x, self._x_command)
+            # a time-scaled action streams its later periods one control period apart (this call then
+            # takes that long: the arm's own slowness slows the loop)
+            self._period_start = None
+            step = self.deployment.command(action, lambda: self._check().x, self._stream_period)
+            self.stats["actions"] += 1
+            self.stats[f"decode_{step.status.value}"] += 1
+            self.stats["slowed"] += step.slowdown > 1
+            return action
+        missing = [k for k in (*self.joint_keys, JAW_KEY) if k not in action]
+        if missing:
+            raise KeyError(f"{self} action lacks {missing}")
         self.stats["actions"] += 1
+        safe, jaw = self._stream(np.array([float(action[k]) for k in self.joint_keys]), float(action[JAW_KEY]), state.x)
+        return {**dict(zip(self.joint_keys, safe.tolist())), JAW_KEY: jaw}
+
+    def _stream_period(self, x, jaw: float) -> None:
+        """One control period of the skeleton interface: the targets streamed a period after the last."""
+        if self._period_start is not None:
+            delay = self._period_start + self.config.control_period_s - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        self._period_start = time.monotonic()
+        self._stream(np.asarray(x, dtype=np.float64), jaw, self._check().x)
+
+    def _stream(self, x: np.ndarray, jaw_command: float, x_measured: np.ndarray) -> tuple[np.ndarray, float]:
+        """Clamp ``x`` by the safety layer, stream it, and set the jaw (``jaw_state`` of the command);
+        returns the target and jaw state applied."""
+        safe, clipped = self.limits.clamp(x, self._x_command)
         self.stats["clipped"] += clipped
-        if self.deployment is not None:
-            self.stats[f"decode_{self.deployment.last_result.status.value}"] += 1
         self._x_command = safe
-        self.streamer.set_target(safe, state.x)
-        jaw = 1.0 if jaw >= 0 else -1.0
+        self.streamer.set_target(safe, x_measured)
+        jaw = jaw_state(jaw_command, JAW_OPEN if self._jaw_command is None else self._jaw_command)
         if jaw != self._jaw_command:
             self.backend.set_jaw(jaw)
             self._jaw_command = jaw
-        if self.deployment is not None:
-            return action
-        return {**dict(zip(self.joint_keys, safe.tolist())), JAW_KEY: jaw}
+        return safe, jaw

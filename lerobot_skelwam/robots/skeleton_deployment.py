@@ -1,8 +1,9 @@
 """Skeleton deployment: the robot-side processing step that lets a SkelWAM policy drive a physical
 arm. Observations go native -> canonical (the 25-D state by FK in the cell's task frame, fed back
 by the paper's rule; the canonical external and wrist views from the physical vision pipeline);
-actions go canonical -> native (the embodiment's decoder, Placo for rigid arms and PCC for the
-continuum arm, from the measured configuration). The arm's safety layer then applies as to any
+actions go canonical -> native through the ``SkeletonInterface`` the LIBERO-Cross10 env uses too (the
+embodiment's decoder, Placo for rigid arms and PCC for the continuum arm, from the measured
+configuration, velocity-bounded and time-scaled). The arm's safety layer then applies as to any
 native command."""
 
 from __future__ import annotations
@@ -10,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..decoders import DecodeResult, DecoderConfig, make_decoder, next_policy_state
-from ..embodiments import ContinuumEmbodiment, Embodiment
-from ..skeleton.canonical_state import JAW, STATE_DIM, STATE_NAMES
+from ..decoders.skeleton_interface import DEFAULT_MAX_SLOWDOWN, InterfaceStep, SkeletonInterface
+from ..embodiments import Embodiment
+from ..skeleton.canonical_state import JAW_OPEN, STATE_DIM, STATE_NAMES
 from ..vision import PhysicalViews
 from ..vision.calibration import CellCalibration
 
@@ -26,49 +27,46 @@ def skeleton_observation_features(image_size: int) -> dict:
 
 
 class SkeletonDeployment:
-    """Canonical interface of one calibrated arm. ``image_size`` is the side of the square canonical
-    views; ``decoder`` "full" (TCP + centerline posture) or "eef" (TCP only); ``control_dt`` (s) the
-    action period the decoder's continuity bound assumes."""
+    """Canonical interface of one calibrated arm: the shared ``SkeletonInterface`` (decoder, intent and
+    feedback, time scaling, jaw rule) plus the physical canonical views. ``image_size`` is the side of
+    the square canonical views; ``decoder`` "full" (TCP + centerline posture) or "eef" (TCP only);
+    ``control_dt`` (s) bounds one action period's joint step by the velocity limits times it;
+    ``max_slowdown`` the most periods one canonical action may take."""
 
-    def __init__(self, embodiment: Embodiment, cell: CellCalibration, image_size: int = 224, decoder: str = "full",
-                 control_dt: float | None = None):
+    def __init__(self, embodiment: Embodiment, cell: CellCalibration, control_dt: float, image_size: int = 224,
+                 decoder: str = "full", max_slowdown: int = DEFAULT_MAX_SLOWDOWN):
         missing = [c for c in CANONICAL_CAMERAS if c not in cell.cameras]
         if missing:
             raise ValueError(f"skeleton deployment needs calibrated cameras {CANONICAL_CAMERAS}; {cell.robot}'s cell lacks {missing}")
         self.embodiment, self.cell, self.image_size = embodiment, cell, image_size
-        self.decoder_kind, self.control_dt = decoder, control_dt
+        self.decoder_kind, self.control_dt, self.max_slowdown = decoder, control_dt, max_slowdown
         self.views = PhysicalViews(embodiment, cell, output_size=image_size)
-        self.continuum = isinstance(embodiment, ContinuumEmbodiment)
-        self.decoder = None
-        self.intent: torch.Tensor | None = None
-        self._x_command: torch.Tensor | None = None
-        self.last_result: DecodeResult | None = None
+        self.interface: SkeletonInterface | None = None
 
-    def reset(self, x_measured: np.ndarray) -> None:
-        """Start of a rollout at the measured configuration (the decoder's centerline length is measured here)."""
+    def reset(self, x_measured: np.ndarray, jaw: float = JAW_OPEN) -> None:
+        """Start of a rollout at the measured configuration (the decoder's centerline length is measured
+        at the first one)."""
         x = torch.as_tensor(x_measured, dtype=torch.float64)
-        if self.decoder is None:
-            config = DecoderConfig(control_dt=self.control_dt)
-            self.decoder = make_decoder(self.embodiment, self.decoder_kind, task_frame=self.cell.task_frame, config=config, x_init=x)
-        self.intent, self._x_command, self.last_result = None, x, None
+        if self.interface is None:
+            self.interface = SkeletonInterface(self.embodiment, self.cell.task_frame, self.control_dt, decoder=self.decoder_kind,
+                                               x_init=x, max_slowdown=self.max_slowdown)
+        self.interface.reset(x, jaw)
         self.views.reset()
 
     def observe(self, x: np.ndarray, jaw: float, frames: dict[str, np.ndarray]) -> dict:
         """The canonical observation: z (fed back) under ``SKELETON_KEYS`` and the canonical views."""
-        measured = self.embodiment.canonical_state(torch.as_tensor(x, dtype=torch.float64), jaw, self.cell.task_frame)
-        z = next_policy_state(measured, self.intent, self.continuum).numpy()
+        if self.interface is None:
+            self.reset(x, jaw)
+        z = self.interface.policy_state(x, jaw).numpy()
         views = self.views.views(frames["external"], frames["wrist"], x, jaw)
         return {**{k: float(v) for k, v in zip(SKELETON_KEYS, z)}, **views}
 
-    def command(self, action: dict, x_measured: np.ndarray) -> tuple[np.ndarray, float]:
-        """Native arm target and jaw (+1 / -1) realising the canonical action ``action`` (``SKELETON_KEYS``)."""
+    def command(self, action: dict, measure, apply) -> InterfaceStep:
+        """Realise the canonical action ``action`` (``SKELETON_KEYS``): ``measure()`` gives the arm's
+        configuration now, ``apply(x, jaw)`` sends one control period's joint targets and jaw (+1 / -1)."""
         missing = [k for k in SKELETON_KEYS if k not in action]
         if missing:
             raise KeyError(f"skeleton action lacks {missing[:3]}{'...' if len(missing) > 3 else ''} ({STATE_DIM} values expected)")
-        z = torch.tensor([float(action[k]) for k in SKELETON_KEYS], dtype=torch.float64)
-        if self.decoder is None:
-            self.reset(x_measured)
-        x_now = torch.as_tensor(x_measured, dtype=torch.float64)
-        self.last_result = self.decoder.decode_state(z, x_now, self._x_command)
-        self.intent, self._x_command = z, self.last_result.x
-        return self.last_result.x.numpy(), 1.0 if float(z[JAW]) >= 0 else -1.0
+        if self.interface is None:
+            self.reset(measure())
+        return self.interface.command([float(action[k]) for k in SKELETON_KEYS], measure, apply)

@@ -12,6 +12,7 @@ from .canonical_state import (
     CanonicalTarget,
     decode_canonical_state,
     encode_canonical_state,
+    jaw_state,
 )
 from .centerline import NUM_CENTERLINE_SAMPLES, ArcLengthPlan, centerline_length
 from .normalization import SkeletonNormalizer
@@ -21,7 +22,7 @@ from .task_frame import TaskFrame
 
 __all__ = [
     "BODY", "GEOMETRIC_DIM", "JAW", "JAW_CLOSED", "JAW_OPEN", "ROTATION", "STATE_DIM", "TCP_POSITION",
-    "CanonicalTarget", "decode_canonical_state", "encode_canonical_state",
+    "CanonicalTarget", "decode_canonical_state", "encode_canonical_state", "jaw_state",
     "NUM_CENTERLINE_SAMPLES", "ArcLengthPlan", "centerline_length",
     "SkeletonNormalizer", "pcc_arc_transform",
     "matrix_to_rot6d", "rot6d_to_matrix", "rotation_angle_between", "TaskFrame",

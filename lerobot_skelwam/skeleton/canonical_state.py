@@ -25,6 +25,13 @@ TCP_POSITION = slice(15, 18)
 ROTATION = slice(18, 24)
 JAW = 24
 JAW_OPEN, JAW_CLOSED = 1.0, -1.0
+
+
+def jaw_state(command: float, current: float) -> float:
+    """The jaw state (+1 open, -1 closed) after a jaw command in the canonical sense: its sign
+    (positive opens, negative closes), 0 holds ``current``."""
+    command = float(command)
+    return current if command == 0 else (JAW_OPEN if command > 0 else JAW_CLOSED)
 #: Feature names of z, in order (datasets and robots label their 25 values with them).
 STATE_NAMES = (
     *(f"body{i}_{axis}" for i in range(NUM_CENTERLINE_SAMPLES - 1) for axis in "xyz"),

@@ -27,6 +27,7 @@ from lerobot_skelwam.envs.cross10_tasks import select_tasks
 from lerobot_skelwam.envs.libero_cross10 import AGENT_VIEW, LiberoCross10Env
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW
 from lerobot_skelwam.vision import draw_centerline
+from lerobot_skelwam.dataset_metadata import PAIRED_TRIALS_KEY, read_dataset_metadata
 from lerobot_skelwam.vision.render_profile import RenderProfileMismatchError, check_render_profile, dataset_render_profile
 
 TASK, SIZE = "cross_spatial_0", 96
@@ -138,6 +139,9 @@ def test_dataset_frame_0_is_the_envs_reset_of_its_paired_trial_in_the_same_rende
     canonical = LeRobotDataset("local/skelwam_libero", root=folders["canonical"])
     assert all(dataset_render_profile(folders[name]) == "fast" for name in ("canonical", "native"))
     demo = read_demo(demos, "demo_0")
+    paired = read_dataset_metadata(folders["canonical"])[PAIRED_TRIALS_KEY]  # each episode's scene, in episode order
+    assert paired[0] == {"init_state_index": demo.init_state_index, "scene_seed": demo.scene_seed}
+    assert len(paired) == canonical.num_episodes
     env = LiberoCross10Env("panda", select_tasks(TASK)[0], action_type="skeleton", observation_height=SIZE,
                            observation_width=SIZE, hard_reset=False, trial=demo.init_state_index or 0)
     obs, _ = env.reset(seed=demo.scene_seed)  # the demo went through the eef interface: both settle as LIBERO does

@@ -2,6 +2,8 @@ import os
 import subprocess
 import sys
 
+import mujoco
+import numpy as np
 import pytest
 import torch
 
@@ -43,6 +45,27 @@ def test_description_is_complete(embodiment):
     for j in e.gripper_joint_names:
         model.joint(j)  # raises if missing
     assert e.canonical_state(e.home, 1.0).shape == (25,)
+
+
+def test_jaw_opens_both_fingers_as_the_model_couples_them(embodiment):
+    """set_mujoco_jaw keeps every joint equality between the fingers (ARX L5 and ViperX: joint8 =
+    -joint7) and moves the two fingers apart from closed to open."""
+    e = embodiment
+    model = e.mujoco_model()
+    data = mujoco.MjData(model)
+    ids = [model.joint(j).id for j in e.gripper_joint_names]
+    gaps = {}
+    for jaw in (-1.0, 1.0):
+        e.set_mujoco_jaw(model, data, jaw)
+        mujoco.mj_forward(model, data)
+        for i in range(model.neq):
+            j1, j2 = int(model.eq_obj1id[i]), int(model.eq_obj2id[i])
+            if model.eq_type[i] == mujoco.mjtEq.mjEQ_JOINT and j1 in ids and j2 in ids:
+                q = lambda j: data.qpos[model.jnt_qposadr[j]] - model.qpos0[model.jnt_qposadr[j]]  # noqa: E731
+                assert q(j1) == pytest.approx(np.polyval(model.eq_data[i][:5][::-1], q(j2)), abs=1e-9), (jaw, model.joint(j1).name)
+        left, right = (data.subtree_com[model.jnt_bodyid[j]] for j in ids[:2])
+        gaps[jaw] = float(np.linalg.norm(left - right))
+    assert gaps[1.0] > gaps[-1.0] + 0.005, gaps
 
 
 def test_wrong_length_configuration_names_robot_and_dof():

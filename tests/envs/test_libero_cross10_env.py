@@ -204,6 +204,43 @@ def test_skeleton_states_hold_and_move_the_tcp_through_the_decoder():
         env.close()
 
 
+def _fast_path(max_slowdown: int, steps: int = 6, step_m: float = 0.015):
+    """JAKA mini2 in cross_spatial_0 driven along a straight TCP path towards its base at 0.3 m/s;
+    returns the TCP's largest distance from the path (m), each step's info and whether it truncated."""
+    env = _env("jaka_mini2", "cross_spatial_0", "skeleton", max_slowdown=max_slowdown, episode_length=3 * steps)
+    try:
+        obs, _ = env.reset()
+        z0 = obs["agent_pos"].copy()
+        base = env.task_frame.normalize_position(env.T_world_base[:3, 3]).numpy()
+        d = base - z0[15:18]
+        d[2] = 0.0
+        d /= np.linalg.norm(d)
+        infos, off, truncated = [], [], False
+        for k in range(1, steps + 1):
+            z = z0.copy()
+            z[15:18] += k * step_m * d
+            obs, _, _, truncated, info = env.step(z)
+            infos.append(info)
+            rel = obs["native_state"][6:9] - z0[15:18]
+            off.append(np.linalg.norm(rel - (rel @ d) * d))
+        return max(off), infos, truncated
+    finally:
+        env.close()
+
+
+def test_the_skeleton_interface_slows_a_fast_path_down_instead_of_cutting_its_corner():
+    """Through the env (MuJoCo, the joint controller): the JAKA's velocity limits hold a 1.5 cm step
+    back; unscaled, the TCP leaves the path by several mm, time-scaled it stays within 2 mm, and
+    LIBERO's horizon counts the control periods the slow-down took."""
+    off_plain, plain, _ = _fast_path(max_slowdown=1)
+    off_scaled, scaled, truncated = _fast_path(max_slowdown=4)
+    assert all(i["decode_slowdown"] == 1 for i in plain) and any(i["decode_velocity_limited"] for i in plain)
+    assert any(i["decode_slowdown"] > 1 for i in scaled)
+    assert off_scaled < 2e-3 and off_plain > 2 * off_scaled, (off_scaled, off_plain)
+    assert scaled[-1]["control_periods"] == sum(i["decode_slowdown"] for i in scaled) > len(scaled)
+    assert truncated == (scaled[-1]["control_periods"] >= 18)
+
+
 def test_a_libero_config_left_by_another_environment_is_named_with_the_fix(tmp_path):
     """hf-libero's config.yaml outlives the environment that wrote it; a stale one is refused by name."""
     (tmp_path / "config.yaml").write_text("".join(f"{k}: {tmp_path / 'gone' / k}\n" for k in

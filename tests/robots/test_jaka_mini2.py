@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 import pytest
+from lerobot.cameras.zmq import ZMQCameraConfig
 from lerobot.utils.errors import DeviceNotConnectedError
 
 from lerobot_skelwam.robots import JakaMini2, JakaMini2Config
@@ -14,6 +15,8 @@ from lerobot_skelwam.robots.errors import ProtocolError, RobotConnectionError, R
 from lerobot_skelwam.robots.jaka_mini2 import jaka_protocol as jp
 from lerobot_skelwam.robots.jaka_mini2.jaka_client import JakaClient
 from lerobot_skelwam.robots.jaka_mini2.sim_controller import JakaSimController
+from lerobot_skelwam.robots.skeleton_deployment import SKELETON_KEYS
+from lerobot_skelwam.skeleton import TCP_POSITION
 from lerobot_skelwam.vision.calibration import CalibrationError
 
 from .sim_processes import wait_until
@@ -115,6 +118,36 @@ def test_disconnect_right_after_an_action_ends_on_that_action(sim):
     applied = robot.send_action({**dict(zip(robot.joint_keys, x0 + 0.2)), "jaw.pos": 1.0})
     robot.disconnect()
     assert np.abs(sim.arm.snapshot()[0] - joints(robot, applied)).max() < 1e-9 and not sim.servo_mode
+
+
+def test_skeleton_actions_are_decoded_within_the_velocity_bound_and_time_scaled():
+    """The robot's skeleton interface (the env's, ``SkeletonInterface``): a canonical action 4 cm away
+    is realised over several control periods, each period's joint targets within speed_fraction of
+    the velocity limits over the period, and the arm ends where the action puts the TCP."""
+    with JakaSimController(command_port=0, state_port=0, camera_port=0, camera_fps=5) as controller:
+        ports = controller.ports
+        cameras = {n: ZMQCameraConfig(server_address="127.0.0.1", port=ports["camera_port"], camera_name=n, width=640, height=480, fps=5)
+                   for n in ("external", "wrist")}
+        robot = make_robot(controller, interface="skeleton", cameras=cameras, canonical_image_size=32, camera_max_age_ms=3000,
+                           watchdog_timeout_s=5.0)
+        robot.connect()
+        try:
+            z = np.array([robot.get_observation()[k] for k in SKELETON_KEYS])
+            x0 = controller.arm.x.copy()
+            goal = z.copy()
+            goal[TCP_POSITION.start + 1] += 0.04  # sideways (task-frame y): 4 periods at half speed
+            robot.send_action(dict(zip(SKELETON_KEYS, goal)))
+            step = robot.deployment.interface.last_step
+            targets = np.array([x0, *(r.x.numpy() for r in step.results)])
+            bound = robot.embodiment.velocity_limits.numpy() * robot.config.control_period_s * robot.config.speed_fraction
+            assert step.slowdown > 1 and step.status.value == "reached"
+            assert np.all(np.abs(np.diff(targets, axis=0)) <= bound + 1e-9)
+            wait_until(lambda: np.abs(controller.arm.x - targets[-1]).max() < 1e-4, what="the arm at the last target")
+            z_end = np.array([robot.get_observation()[k] for k in SKELETON_KEYS])
+            assert np.abs(z_end[TCP_POSITION] - goal[TCP_POSITION]).max() < 1e-3
+            assert robot.stats["slowed"] == 1 and robot.stats["decode_reached"] == 1
+        finally:
+            robot.disconnect()
 
 
 def test_joint_move_reaches_start_pose_and_no_motion_before_connect(sim):

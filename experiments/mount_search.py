@@ -1,0 +1,183 @@
+"""Choose each target arm's LIBERO-Cross10 installation (``simulation.mount`` in ``robot_configs/``)
+by a grid search instead of by hand.
+
+A mount is the arm's base pose relative to where LIBERO mounts the Panda's base: an offset towards
+the table (x, m), a riser (z, m), a yaw (rad), and for the continuum arm a forward-down tilt (pitch
+about y, rad). For each candidate, the arm's eef decoder starts at the Panda's initial TCP pose
+(multi-start IK) and then follows, warm-started, every ``--stride``-th TCP pose of the first
+``--demos`` scripted demonstrations of each task (the Panda's recorded joints by FK, Panda base
+frame). Per task it scores the share of poses reached (1 mm, 0.5 deg), the joint-limit margin
+(5th percentile over the poses, rad) and the control periods one demo step needs at the arm's
+velocity limits (95th percentile: the interface's slow-down). The chosen mount reaches the start
+and every pose, and has the largest worst-task margin less ``SLOW_PENALTY`` per period of slow-down
+beyond one; without a mount that reaches everything, the one that reaches most.
+
+    python experiments/mount_search.py --demos-dir outputs/replay/demos --robots all [--write]
+
+``--write`` puts the choice into ``robot_configs/<arm>.yaml``, marked as an assumption with today's
+date. It prints each arm's margin per task. Risers are not modelled as bodies.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import itertools
+import multiprocessing
+import re
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import torch
+
+CONFIGS = Path(__file__).resolve().parents[1] / "robot_configs"
+# a coarse grid, then the best coarse mount's neighbours at half the spacing
+X_GRID = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)  # metres towards the table (beyond ~0.25 m the base stands on the table top)
+Z_GRID = (0.0, 0.1, 0.2, 0.3)  # metres of riser
+PITCH_GRID = (1.6, 2.0, 2.4)  # rad, the continuum arm's forward-down tilt
+REFINE = (0.05, 0.05, 0.2)  # half spacings of x, z (m) and pitch (rad)
+SLOW_PENALTY = 0.05  # rad of margin given up per control period of slow-down beyond one
+REACHED = 0.995  # share of the poses a mount must reach to count as reaching them all
+DT = 0.05  # s, LIBERO's control period
+
+
+def demo_paths(demos_dir: Path, demos: int, stride: int) -> dict[str, list[np.ndarray]]:
+    """Per task: the Panda-base TCP poses (N, 4, 4) of its first ``demos`` demos, every ``stride``-th step."""
+    from lerobot_skelwam.dataset_converters.libero_hdf5 import open_demo_file, read_demo
+    from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT, load_embodiment
+    from lerobot_skelwam.envs.cross10_tasks import all_tasks, task_files
+
+    panda = load_embodiment(SOURCE_EMBODIMENT)
+    keys = {task_files(t).language: t.key for t in all_tasks()}
+    paths = {}
+    for file in sorted(demos_dir.glob("*.hdf5")):
+        info = open_demo_file(file)
+        poses = []
+        for name in info.demos[:demos]:
+            q = torch.as_tensor(read_demo(file, name).obs["joint_states"][::stride], dtype=torch.float64)
+            p, R = panda.tcp_pose(q)
+            T = torch.eye(4, dtype=torch.float64).repeat(len(q), 1, 1)
+            T[:, :3, :3], T[:, :3, 3] = R, p
+            poses.append(T.numpy())
+        paths[keys[info.language]] = poses
+    return paths
+
+
+def candidates(continuum: bool, around: tuple | None = None) -> list[tuple[float, float, float, float]]:
+    """(x, z, yaw, pitch) mounts to try: the coarse grid, or the neighbours of mount ``around``."""
+    pitches = PITCH_GRID if continuum else (0.0,)
+    if around is None:
+        return [(x, z, 0.0, p) for x, z, p in itertools.product(X_GRID, Z_GRID, pitches)]
+    x0, z0, _, p0 = around
+    dx, dz, dp = REFINE
+    near = itertools.product((x0 - dx, x0, x0 + dx), (z0 - dz, z0, z0 + dz), (p0 - dp, p0, p0 + dp) if continuum else (0.0,))
+    return [(round(x, 3), round(z, 3), 0.0, round(p, 3)) for x, z, p in near if x >= 0 and z >= 0 and (x, z, p) != (x0, z0, p0)]
+
+
+def mount_pose(x: float, z: float, yaw: float, pitch: float):
+    from lerobot_skelwam.envs.robosuite_models import Pose
+
+    quat = np.zeros(4)
+    import mujoco
+
+    mujoco.mju_euler2Quat(quat, np.array([0.0, pitch, yaw]), "xyz")
+    return Pose(np.array([x, 0.0, z]), quat)
+
+
+def evaluate(name: str, mount: tuple, paths: dict[str, list[np.ndarray]], stride: int) -> dict:
+    """Reach, margin and slow-down per task of arm ``name`` on ``mount`` (x, z, yaw, pitch)."""
+    from lerobot_skelwam.decoders import make_decoder
+    from lerobot_skelwam.embodiments import load_embodiment
+    from lerobot_skelwam.envs.libero_robots import panda_initial_tcp
+
+    e = load_embodiment(name)
+    decoder = make_decoder(e, "eef")
+    T_base_panda = mount_pose(*mount).inverse().matrix()
+    lo, hi = e.position_limits[:, 0], e.position_limits[:, 1]
+    step = e.velocity_limits * DT * stride
+
+    def target(T_panda_tcp: np.ndarray):
+        T = torch.from_numpy(T_base_panda @ T_panda_tcp)
+        return decoder.targets.from_pose(T[:3, 3], T[:3, :3])
+
+    start = decoder.initialize_target(target(panda_initial_tcp().matrix()))
+    tasks = {"start": {"reached": float(start.reached), "margin": float(torch.minimum(start.x - lo, hi - start.x).min()), "slowdown": 1.0}}
+    for task, demos in paths.items():
+        reached, margins, periods = [], [], []
+        for poses in demos:
+            x = start.x
+            for T in poses:
+                r = decoder.decode_target(target(T), x, x, bound_velocity=False)
+                reached.append(r.reached)
+                margins.append(float(torch.minimum(r.x - lo, hi - r.x).min()))
+                periods.append(float(((r.x - x).abs() / step).max()))
+                x = r.x
+        tasks[task] = {"reached": float(np.mean(reached)), "margin": float(np.percentile(margins, 5)),
+                       "slowdown": float(max(1.0, np.percentile(periods, 95)))}
+    reach = min(t["reached"] for t in tasks.values())
+    margin = min(t["margin"] for t in tasks.values())
+    slowdown = max(t["slowdown"] for t in tasks.values())
+    score = margin - SLOW_PENALTY * (slowdown - 1.0) if reach >= REACHED else reach - 10.0
+    return {"mount": mount, "reached": reach, "margin": margin, "slowdown": slowdown, "score": score, "tasks": tasks}
+
+
+def search(name: str, paths: dict[str, list[np.ndarray]], stride: int) -> dict:
+    from lerobot_skelwam.embodiments import load_embodiment
+
+    torch.set_num_threads(1)
+    continuum = load_embodiment(name).group == "continuum"
+    results = [evaluate(name, m, paths, stride) for m in candidates(continuum)]
+    coarse = max(results, key=lambda r: r["score"])
+    results += [evaluate(name, m, paths, stride) for m in candidates(continuum, coarse["mount"])]
+    return {"robot": name, "best": max(results, key=lambda r: r["score"]), "tried": len(results)}
+
+
+def write_mount(name: str, best: dict) -> None:
+    """Replace the installation block of ``robot_configs/<name>.yaml`` (its comment and ``simulation``)."""
+    x, z, yaw, pitch = best["mount"]
+    path = CONFIGS / f"{name}.yaml"
+    text = path.read_text()
+    text = re.sub(r"\n# LIBERO-Cross10 installation\..*?\nsimulation:\n(  .*\n)*", "\n", text, flags=re.S).rstrip("\n") + "\n"
+    rpy = f", rpy: [0.0, {pitch:.2f}, {yaw:.2f}]" if pitch or yaw else ""
+    reach = "reaches" if best["reached"] >= REACHED else f"reaches only {100 * best['reached']:.1f}% of"
+    text += (f"# LIBERO-Cross10 installation. ASSUMPTION ({datetime.date.today()}, experiments/mount_search.py): of the\n"
+             f"# searched mounts this one {reach} the Panda's start TCP pose and the scripted demos' TCP poses of\n"
+             f"# every task within the joint limits, worst-task 5th-percentile limit margin {best['margin']:.2f} rad,\n"
+             f"# slow-down {best['slowdown']:.2f}. A riser is not modelled as a body.\n"
+             f"simulation:\n  mount: {{pos: [{x:.2f}, 0.0, {z:.2f}]{rpy}}}\n")
+    path.write_text(text)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--demos-dir", type=Path, required=True, help="scripted demos, one HDF5 file per task")
+    parser.add_argument("--robots", default="all", help="comma-separated target names, or 'all'")
+    parser.add_argument("--demos", type=int, default=2, help="demos per task whose poses are followed")
+    parser.add_argument("--stride", type=int, default=4, help="every stride-th demo step is followed")
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--write", action="store_true", help="write the chosen mounts into robot_configs/")
+    args = parser.parse_args(argv)
+
+    from lerobot_skelwam.embodiments import target_embodiment_names
+
+    robots = target_embodiment_names() if args.robots == "all" else args.robots.split(",")
+    paths = demo_paths(args.demos_dir, args.demos, args.stride)
+    tasks = ["start", *paths]
+    print(f"tasks: {', '.join(tasks)}\n")
+    with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        found = list(pool.map(search, robots, [paths] * len(robots), [args.stride] * len(robots)))
+    print(f"{'arm':<14} {'mount (x, z, yaw, pitch)':<26} reach  margin  slow  | per task: limit margin (rad) / poses reached (%)")
+    for result in found:
+        b = result["best"]
+        per_task = " ".join(f"{b['tasks'][t]['margin']:5.2f}/{100 * b['tasks'][t]['reached']:3.0f}" for t in tasks)
+        print(f"{result['robot']:<14} {str(tuple(round(v, 2) for v in b['mount'])):<26} {100 * b['reached']:5.1f}% {b['margin']:6.2f} "
+              f"{b['slowdown']:5.2f} | {per_task}")
+        if args.write:
+            write_mount(result["robot"], b)
+    if args.write:
+        print(f"written to {CONFIGS}")
+
+
+if __name__ == "__main__":
+    main()

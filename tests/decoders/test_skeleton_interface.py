@@ -1,0 +1,113 @@
+"""The shared skeleton interface on its own (an arm that follows its targets exactly): velocity
+bound per control period, time scaling along the path, the jaw rule; and the initialize seeds."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from lerobot_skelwam.decoders import make_decoder
+from lerobot_skelwam.decoders.skeleton_interface import SkeletonInterface, interpolate_states
+from lerobot_skelwam.embodiments import load_embodiment
+from lerobot_skelwam.skeleton import JAW, ROTATION, TCP_POSITION, TaskFrame, rot6d_to_matrix, rotation_angle_between
+
+DT = 0.05
+
+
+def _run(e, states, max_slowdown):
+    """Execute canonical states with a perfect arm; returns the interface, the steps and the TCP per period."""
+    interface = SkeletonInterface(e, TaskFrame(), DT, max_slowdown=max_slowdown)
+    x = e.home.clone()
+    interface.reset(x)
+    tcp, commands = [], [x]
+
+    def apply(x_target, _jaw):
+        nonlocal x
+        x = x_target
+        commands.append(x)
+        tcp.append(e.tcp_pose(x)[0].numpy())
+
+    steps = [interface.command(z, lambda: x, apply) for z in states]
+    return interface, steps, np.array(tcp), torch.stack(commands)
+
+
+def _off_path(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Largest distance (m) of ``points`` from the segment a-b."""
+    d = b - a
+    s = np.clip((points - a) @ d / (d @ d), 0.0, 1.0)
+    return float(np.linalg.norm(points - (a + s[:, None] * d), axis=1).max())
+
+
+def test_time_scaling_follows_a_fast_path_that_the_velocity_bound_cuts_short():
+    """JAKA mini2 (1.57 rad/s): 12 cm towards its base in 6 states (0.4 m/s). Unscaled, the velocity
+    bound bends the TCP 14 mm off the straight path; scaled, the TCP stays on it, every period
+    within the velocity bound."""
+    e = load_embodiment("jaka_mini2")
+    z0 = e.canonical_state(e.home, 1.0)
+    states = z0.repeat(6, 1)
+    states[:, TCP_POSITION.start] -= 0.02 * torch.arange(1, 7, dtype=torch.float64)
+    a, b = z0[TCP_POSITION].numpy(), states[-1, TCP_POSITION].numpy()
+
+    _, plain, tcp_plain, _ = _run(e, states, max_slowdown=1)
+    interface, scaled, tcp_scaled, commands = _run(e, states, max_slowdown=8)
+    assert any(s.velocity_limited for s in plain) and all(s.slowdown == 1 for s in plain)
+    assert _off_path(tcp_plain, a, b) > 0.01
+    assert max(s.slowdown for s in scaled) > 1 and not any(s.velocity_limited for s in scaled)
+    assert _off_path(tcp_scaled, a, b) < 1e-3
+    assert all(s.status.value == "reached" for s in scaled)
+    assert np.linalg.norm(tcp_scaled[-1] - b) < 1e-3
+    steps = (commands[1:] - commands[:-1]).abs()
+    assert bool((steps <= e.velocity_limits * DT + 1e-9).all())
+    assert len(tcp_scaled) == sum(s.slowdown for s in scaled)
+    assert torch.equal(interface.intent, states[-1])
+
+
+def test_a_slowdown_stops_at_its_maximum_factor():
+    e = load_embodiment("jaka_mini2")
+    z = e.canonical_state(e.home, 1.0)
+    z[TCP_POSITION.start] += 0.15  # 15 cm in one state
+    _, (step,), _, _ = _run(e, z[None], max_slowdown=3)
+    assert step.slowdown == 3 and step.velocity_limited
+
+
+def test_interpolated_states_move_along_the_geodesic():
+    e = load_embodiment("ur5e")
+    z0 = e.canonical_state(e.home, 1.0)
+    z1 = e.canonical_state(e.home + 0.3, -1.0)
+    path = interpolate_states(z0, z1, 4)
+    assert torch.equal(path[-1], z1)
+    angles = [float(rotation_angle_between(rot6d_to_matrix(z0[ROTATION]), rot6d_to_matrix(z[ROTATION]))) for z in path]
+    assert np.allclose(np.diff([0.0, *angles]), angles[-1] / 4, atol=1e-9)  # equal turns along one axis
+    assert float(path[1][TCP_POSITION][0]) == pytest.approx(float(0.5 * (z0 + z1)[TCP_POSITION][0]))
+
+
+def test_jaw_rule_opens_closes_and_holds_on_zero():
+    e = load_embodiment("ur5e")
+    z = e.canonical_state(e.home, 1.0)
+    jaws = []
+    interface = SkeletonInterface(e, TaskFrame(), DT)
+    for value in (-0.3, 0.0, 0.7, 0.0):
+        z[JAW] = value
+        jaws.append(interface.command(z, lambda: e.home, lambda *_: None).jaw)
+    assert jaws == [-1.0, -1.0, 1.0, 1.0]
+
+
+@pytest.mark.parametrize("name", ["arx_l5", "viperx_300s"])
+def test_initialize_from_home_reaches_reachable_poses(name):
+    """The lightweight arms' multi-start IK from home (used to place them at a trial's start pose)
+    reaches at least 19 of 20 poses that their own FK says are reachable."""
+    e = load_embodiment(name)
+    decoder = make_decoder(e, "eef")
+    reached = 0
+    for x in e.random_configurations(20, torch.Generator().manual_seed(7)):
+        p, R = e.tcp_pose(x)
+        result = decoder.initialize_target(decoder.targets.from_pose(p, R))
+        reached += result.reached
+        if result.reached:  # independently: the arm's own FK at the answer
+            p_hat, R_hat = e.tcp_pose(result.x)
+            assert float((p_hat - p).norm()) < 1e-3
+            flip = torch.diag(torch.tensor([-1.0, -1.0, 1.0], dtype=torch.float64))
+            turn = min(float(rotation_angle_between(R_hat, R)), float(rotation_angle_between(R_hat, R @ flip)))
+            assert turn < math.radians(0.5)
+    assert reached >= 19, f"{name}: {reached}/20"
