@@ -104,6 +104,10 @@ def collect(paths: list[Path]) -> list[SourceDemo]:
             raise ConversionError(str(err)) from err
     if not demos:
         raise ConversionError("no demonstrations given")
+    names = [p.name for p in paths]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:  # a demo's key (file name and group) names its episode, also when a conversion resumes
+        raise ConversionError(f"demo files must have distinct names; given more than one {repeated}: rename all but one")
     return demos
 
 

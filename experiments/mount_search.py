@@ -22,10 +22,11 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import functools
 import itertools
 import multiprocessing
 import re
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -85,14 +86,22 @@ def mount_pose(x: float, z: float, yaw: float, pitch: float):
     return Pose(np.array([x, 0.0, z]), quat)
 
 
+@functools.cache
+def _decoder(name: str):
+    """The arm's eef decoder (base frame; one per arm, so its initialize seed table is built once)."""
+    from lerobot_skelwam.decoders import make_decoder
+    from lerobot_skelwam.embodiments import load_embodiment
+
+    return make_decoder(load_embodiment(name), "eef")
+
+
 def evaluate(name: str, mount: tuple, paths: dict[str, list[np.ndarray]], stride: int) -> dict:
     """Reach, margin and slow-down per task of arm ``name`` on ``mount`` (x, z, yaw, pitch)."""
-    from lerobot_skelwam.decoders import make_decoder
     from lerobot_skelwam.embodiments import load_embodiment
     from lerobot_skelwam.envs.libero_robots import panda_initial_tcp
 
     e = load_embodiment(name)
-    decoder = make_decoder(e, "eef")
+    decoder = _decoder(name)
     T_base_panda = mount_pose(*mount).inverse().matrix()
     lo, hi = e.position_limits[:, 0], e.position_limits[:, 1]
     step = e.velocity_limits * DT * stride
@@ -140,11 +149,12 @@ def write_mount(name: str, best: dict) -> None:
     text = path.read_text()
     text = re.sub(r"\n# LIBERO-Cross10 installation\..*?\nsimulation:\n(  .*\n)*", "\n", text, flags=re.S).rstrip("\n") + "\n"
     rpy = f", rpy: [0.0, {pitch:.2f}, {yaw:.2f}]" if pitch or yaw else ""
-    reach = "reaches" if best["reached"] >= REACHED else f"reaches only {100 * best['reached']:.1f}% of"
+    reach = ("reaches the Panda's start TCP pose and the scripted demos' TCP poses of every task" if best["reached"] >= REACHED
+             else f"reaches no more than {100 * best['reached']:.1f}% of the scripted demos' TCP poses of its worst task")
     text += (f"# LIBERO-Cross10 installation. ASSUMPTION ({datetime.date.today()}, experiments/mount_search.py): of the\n"
-             f"# searched mounts this one {reach} the Panda's start TCP pose and the scripted demos' TCP poses of\n"
-             f"# every task within the joint limits, worst-task 5th-percentile limit margin {best['margin']:.2f} rad,\n"
-             f"# slow-down {best['slowdown']:.2f}. A riser is not modelled as a body.\n"
+             f"# searched mounts this one {reach}\n"
+             f"# within the joint limits; worst-task 5th-percentile limit margin {best['margin']:.2f} rad, slow-down\n"
+             f"# {best['slowdown']:.2f}. A riser is not modelled as a body.\n"
              f"simulation:\n  mount: {{pos: [{x:.2f}, 0.0, {z:.2f}]{rpy}}}\n")
     path.write_text(text)
 
@@ -153,8 +163,8 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--demos-dir", type=Path, required=True, help="scripted demos, one HDF5 file per task")
     parser.add_argument("--robots", default="all", help="comma-separated target names, or 'all'")
-    parser.add_argument("--demos", type=int, default=2, help="demos per task whose poses are followed")
-    parser.add_argument("--stride", type=int, default=4, help="every stride-th demo step is followed")
+    parser.add_argument("--demos", type=int, default=1, help="demos per task whose poses are followed")
+    parser.add_argument("--stride", type=int, default=10, help="every stride-th demo step is followed")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--write", action="store_true", help="write the chosen mounts into robot_configs/")
     args = parser.parse_args(argv)
@@ -165,18 +175,24 @@ def main(argv: list[str] | None = None) -> None:
     paths = demo_paths(args.demos_dir, args.demos, args.stride)
     tasks = ["start", *paths]
     print(f"tasks: {', '.join(tasks)}\n")
-    with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        found = list(pool.map(search, robots, [paths] * len(robots), [args.stride] * len(robots)))
     print(f"{'arm':<14} {'mount (x, z, yaw, pitch)':<26} reach  margin  slow  | per task: limit margin (rad) / poses reached (%)")
-    for result in found:
-        b = result["best"]
-        per_task = " ".join(f"{b['tasks'][t]['margin']:5.2f}/{100 * b['tasks'][t]['reached']:3.0f}" for t in tasks)
-        print(f"{result['robot']:<14} {str(tuple(round(v, 2) for v in b['mount'])):<26} {100 * b['reached']:5.1f}% {b['margin']:6.2f} "
-              f"{b['slowdown']:5.2f} | {per_task}")
-        if args.write:
-            write_mount(result["robot"], b)
+    with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(search, robot, paths, args.stride) for robot in robots]
+        for future in as_completed(futures):
+            result = future.result()
+            report(result, tasks, args.write)
     if args.write:
         print(f"written to {CONFIGS}")
+
+
+def report(result: dict, tasks: list[str], write: bool) -> None:
+    """Print one arm's chosen mount and margins per task; with ``write``, put it into robot_configs/."""
+    b = result["best"]
+    per_task = " ".join(f"{b['tasks'][t]['margin']:5.2f}/{100 * b['tasks'][t]['reached']:3.0f}" for t in tasks)
+    print(f"{result['robot']:<14} {str(tuple(round(v, 2) for v in b['mount'])):<26} {100 * b['reached']:5.1f}% {b['margin']:6.2f} "
+          f"{b['slowdown']:5.2f} | {per_task}", flush=True)
+    if write:
+        write_mount(result["robot"], b)
 
 
 if __name__ == "__main__":

@@ -196,6 +196,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--robots", default="all", help="comma-separated registry names, or 'all' (the Franka and the ten targets)")
     parser.add_argument("--max-slowdown", type=int, default=None, help="the interface's time-scaling cap (default the env's)")
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--report-only", action="store_true", help="write the report of the finished cells, replay nothing")
     args = parser.parse_args(argv)
 
     from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT, load_embodiment, target_embodiment_names
@@ -214,7 +215,7 @@ def main(argv: list[str] | None = None) -> None:
         done = cells_dir / f"{robot}-{task}.json"
         if done.exists() and len(trials := json.loads(done.read_text())) == args.trials:
             results[robot, task] = trials
-    todo = [(r, t) for t in tasks for r in robots if (r, t) not in results]
+    todo = [] if args.report_only else [(r, t) for t in tasks for r in robots if (r, t) not in results]
     demos = {t: episode_actions(args.datasets / t / "canonical", args.trials) for t in {t for _, t in todo}}
     with ProcessPoolExecutor(max_workers=args.jobs, mp_context=multiprocessing.get_context("spawn"),
                              initializer=torch.set_num_threads, initargs=(1,)) as pool:  # one core per cell
@@ -228,7 +229,7 @@ def main(argv: list[str] | None = None) -> None:
             results[result["robot"], result["task"]] = result["trials"]
             (cells_dir / f"{result['robot']}-{result['task']}.json").write_text(json.dumps(result["trials"]))
     labels = {r: load_embodiment(r).display_name.split(" (")[0] for r in robots}
-    rows = [cell_row(r, t, results[r, t]) for t in tasks for r in robots]
+    rows = [cell_row(r, t, results[r, t]) for t in tasks for r in robots if (r, t) in results]
     (args.output_dir / "replay.json").write_text(json.dumps({"tasks": tasks, "robots": robots, "cells": rows}, indent=1))
     lines = report(rows, robots, tasks, labels)
     (args.output_dir / "replay.md").write_text("\n".join(lines) + "\n")

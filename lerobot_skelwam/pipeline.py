@@ -79,6 +79,7 @@ class PipelineConfig:
     steps_a: int = 800
     steps_b: int = 800
     batch_size: int = 4
+    num_workers: int = 4  # lerobot-train's data-loader workers (its default; 0 loads in the training process)
     robots: str = DEFAULT_ROBOTS  # registry names, or "all" (source + ten targets)
     trials: int = 2  # paired trials per (robot, task)
     episode_length: int = 150  # control steps per episode; 0: LIBERO's per-suite length
@@ -228,6 +229,7 @@ class Pipeline:
                 data.append(f"--policy.pretrained_path={self.checkpoint(method, 'a')}")
         cli = str(Path(sys.executable).with_name("lerobot-train"))
         return [cli, *data, f"--output_dir={out}", f"--steps={steps}", f"--batch_size={self.c.batch_size}",
+                f"--num_workers={self.c.num_workers}",
                 f"--save_freq={steps}", f"--log_freq={max(1, min(10, steps // 5))}", f"--policy.device={self.c.device}",
                 "--wandb.enable=false"], steps
 
@@ -310,6 +312,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--steps-a", type=int, default=d.steps_a)
     p.add_argument("--steps-b", type=int, default=d.steps_b)
     p.add_argument("--batch-size", type=int, default=d.batch_size)
+    p.add_argument("--num-workers", type=int, default=d.num_workers, help="lerobot-train's data-loader workers")
     p.add_argument("--robots", default=d.robots, help="evaluated arms, comma-separated, or 'all'")
     p.add_argument("--trials", type=int, default=d.trials, help="paired trials per (robot, task)")
     p.add_argument("--episode-length", type=int, default=d.episode_length, help="0: LIBERO's per-suite length")

@@ -13,7 +13,7 @@ from lerobot_skelwam.pipeline import CHECKPOINT, main, steps_done
 
 ARGS = ["--demos", "2", "--steps-a", "4", "--steps-b", "4", "--batch-size", "2", "--robots", "ur5e", "--trials", "1",
         "--episode-length", "6", "--videos", "1", "--methods", "skelwam,skelwam_wo_v,diffusion", "--train-jobs", "2",
-        "--hub-prefix", "tester/skelwam_demo", "--hub-dry-run"]
+        "--num-workers", "0", "--hub-prefix", "tester/skelwam_demo", "--hub-dry-run"]
 METHODS = ("diffusion", "skelwam", "skelwam_wo_v")
 
 

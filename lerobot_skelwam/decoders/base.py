@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import abc
-import math
 
 import torch
 
@@ -17,8 +16,6 @@ LIMIT_ACTIVE = 1e-6  # radians; a coordinate this close to a bound counts as on 
 SEED_TABLE_SIZE = 8192  # random configurations whose TCP poses seed ``initialize``
 NEAREST_SEEDS = 8
 SEED_ORIENTATION_WEIGHT = 0.1  # metres per unit of (1 - cos angle) when ranking seeds
-PI_TURN_BAND = 0.05  # rad: a result this close to a half turn from its target is decoded again from a step away
-ESCAPE_STEP = 0.2  # rad per coordinate, alternating in sign
 _RZ_PI = torch.diag(torch.tensor([-1.0, -1.0, 1.0], dtype=torch.float64))
 
 
@@ -26,13 +23,6 @@ def _within(x: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
     """``x`` (NaN as 0) clamped into the box ``bounds`` (dof, 2)."""
     x = torch.nan_to_num(x.to(torch.float64), nan=0.0)
     return torch.maximum(torch.minimum(x, bounds[:, 1]), bounds[:, 0])
-
-
-def _escape_step(x: torch.Tensor) -> torch.Tensor:
-    """A step of ``ESCAPE_STEP`` on every coordinate, alternating in sign (off a stationary point)."""
-    signs = torch.ones_like(x)
-    signs[1::2] = -1.0
-    return ESCAPE_STEP * signs
 
 
 def _tcp_error(result: DecodeResult) -> tuple[float, float]:
@@ -99,13 +89,14 @@ class Decoder(abc.ABC):
         nearest ``x_preferred`` (else the one with the smallest TCP error). For resets, not for control."""
         return self.initialize_target(self.targets.from_state(z), x_preferred, num_seeds, seed)
 
-    def initialize_target(self, target: SkeletonTarget, x_preferred=None, num_seeds: int = 16, seed: int = 0) -> DecodeResult:
+    def initialize_target(self, target: SkeletonTarget, x_preferred=None, num_seeds: int = 16, seed: int = 0,
+                          nearest_seeds: int = NEAREST_SEEDS) -> DecodeResult:
         """``initialize`` for a target already mapped (e.g. ``self.targets.from_pose(...)``). Besides the
-        random starts it tries the ``NEAREST_SEEDS`` configurations of a fixed table of random ones
+        random starts it tries the ``nearest_seeds`` configurations of a fixed table of random ones
         whose TCP poses lie nearest the target's."""
         e = self.embodiment
         x_preferred = e.home if x_preferred is None else e.check_configuration(torch.as_tensor(x_preferred, dtype=torch.float64))
-        starts = torch.cat([x_preferred[None], self._nearest_seeds(target),
+        starts = torch.cat([x_preferred[None], self._nearest_seeds(target)[:nearest_seeds],
                             e.random_configurations(num_seeds, torch.Generator().manual_seed(seed))])
         results = [self.decode_target(target, x0, x_preferred, bound_velocity=False) for x0 in starts]
         reached = [r for r in results if r.reached]
@@ -131,22 +122,6 @@ class Decoder(abc.ABC):
         x, iterations = self._solve(target, _within(x_current, bounds), x_prev, use_body, bounds)
         x = _within(x, bounds)
         errors = self._errors(target, x)
-
-        def retry(goal: SkeletonTarget, x_from: torch.Tensor) -> None:  # solve again; keep it if it misses by less
-            nonlocal target, x, errors, iterations
-            x_new, more = self._solve(goal, _within(x_from, bounds), x_prev, use_body, bounds)
-            x_new, iterations = _within(x_new, bounds), iterations + more
-            new_errors = self._errors(goal, x_new)
-            if self._miss(new_errors) < self._miss(errors):
-                target, x, errors = goal, x_new, new_errors
-
-        if errors[1] > math.pi - PI_TURN_BAND:  # a TCP turned by pi is a stationary point of the orientation residual
-            retry(target, x + _escape_step(x))
-        if self.config.symmetric_jaw and not self._reaches(errors):  # the turned grasp: from where the solver ended, then from the start
-            other = SkeletonTarget(target.p_base_tcp, target.R_base_tcp @ _RZ_PI, target.points_base, target.jaw)
-            for x_from in (x, x_current):
-                if not self._reaches(errors):
-                    retry(other, x_from)
         pos_err, ori_err, residual = errors
         at_bound = torch.stack([(x - bounds[:, 0]) < LIMIT_ACTIVE, (bounds[:, 1] - x) < LIMIT_ACTIVE], dim=1)
         velocity_limited = bool((at_bound & ((bounds - self._limits).abs() > LIMIT_ACTIVE)).any())
@@ -161,10 +136,6 @@ class Decoder(abc.ABC):
     def _reaches(self, errors: tuple) -> bool:
         """TCP position and orientation errors (m, rad, ...) within the reach tolerances."""
         return errors[0] <= self.config.reach_position and errors[1] <= self.config.reach_orientation
-
-    def _miss(self, errors: tuple) -> float:
-        """How far errors (m, rad, ...) are from reached, in units of the reach tolerances."""
-        return errors[0] / self.config.reach_position + errors[1] / self.config.reach_orientation
 
     def _nearest_seeds(self, target: SkeletonTarget) -> torch.Tensor:
         """(NEAREST_SEEDS, dof) table configurations whose TCP pose is nearest the target's (metres,

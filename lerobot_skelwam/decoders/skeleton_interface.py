@@ -11,6 +11,7 @@ back (``InterfaceStep.velocity_limited``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -78,6 +79,7 @@ class SkeletonInterface:
         decoder: ``full`` (TCP + centerline posture) or ``eef`` (TCP only).
         x_init: configuration at which the decoder measures the centerline length (default home).
         max_slowdown: most control periods one state may take (1: no time scaling).
+        config: the decoder's settings (its ``control_dt`` is replaced by ``control_dt``).
     """
 
     def __init__(self, embodiment: Embodiment, task_frame: TaskFrame, control_dt: float, T_world_base=None,
@@ -85,8 +87,7 @@ class SkeletonInterface:
                  config: DecoderConfig | None = None):
         if control_dt <= 0 or max_slowdown < 1:
             raise ValueError(f"control_dt must be positive and max_slowdown >= 1, got {control_dt} and {max_slowdown}")
-        config = config or DecoderConfig()
-        config.control_dt = control_dt
+        config = dataclasses.replace(config or DecoderConfig(), control_dt=control_dt)
         self.embodiment, self.task_frame, self.max_slowdown = embodiment, task_frame, int(max_slowdown)
         self.T_world_base = None if T_world_base is None else torch.as_tensor(T_world_base, dtype=torch.float64)
         self.decoder: Decoder = make_decoder(embodiment, decoder, task_frame=task_frame, T_world_base=self.T_world_base,

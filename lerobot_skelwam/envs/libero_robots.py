@@ -31,6 +31,9 @@ def robot_key(name: str) -> str:
     return ROBOT_PREFIX + "".join(part.capitalize() for part in name.split("_"))
 
 
+# the start poses keep initialize's random seeds only: with the nearest-pose seeds the ViperX starts
+# on a wrist-flipped branch that drifts 2.1 mm/s when an eef action holds (docs/ceilings.md)
+START_NEAREST_SEEDS = 0
 JAW_FLIP_GAIN = 1e-3  # metres of TCP error a jaw flipped by pi must save to be chosen at the start
 
 
@@ -71,7 +74,8 @@ def initial_configuration(name: str) -> torch.Tensor:
     solutions = []
     for symmetric in (False, True):
         decoder = make_decoder(embodiment, "eef", config=DecoderConfig(symmetric_jaw=symmetric))
-        x = decoder.initialize_target(decoder.targets.from_pose(goal, torch.from_numpy(T_base_tcp.matrix()[:3, :3]))).x
+        x = decoder.initialize_target(decoder.targets.from_pose(goal, torch.from_numpy(T_base_tcp.matrix()[:3, :3])),
+                                      nearest_seeds=START_NEAREST_SEEDS).x
         solutions.append((x, float((embodiment.tcp_pose(x)[0] - goal).norm())))
     (exact, exact_error), (flipped, flipped_error) = solutions
     return exact if exact_error <= flipped_error + JAW_FLIP_GAIN else flipped
@@ -98,7 +102,7 @@ def start_configuration(name: str, q_panda: np.ndarray) -> torch.Tensor:
     target = decoder.targets.from_pose(torch.from_numpy(T_goal.pos), torch.from_numpy(T_goal.matrix()[:3, :3]))
     result = decoder.decode_target(target, x0, x0, bound_velocity=False)
     if not result.reached:  # other seeds, but only a start that reaches the goal replaces the nearest one
-        alternative = decoder.initialize_target(target, x0)
+        alternative = decoder.initialize_target(target, x0, nearest_seeds=START_NEAREST_SEEDS)
         result = alternative if alternative.reached else result
     return result.x
 

@@ -219,3 +219,14 @@ def test_malformed_input_is_rejected_and_leaves_nothing(demos, tmp_path, case, e
     with pytest.raises(ConversionError, match=message):
         convert_libero.convert([demos, bad], out, image_size=SIZE, progress=False)
     assert not out.exists()
+
+
+def test_two_demo_files_of_one_name_are_rejected(demos, tmp_path):
+    """A demo's key is its file name and group: two files of one name (two recording folders) would
+    make one episode of two demos."""
+    (tmp_path / "again").mkdir()
+    twin = _copy_with(demos, tmp_path / "again" / demos.name, lambda f: None)
+    out = tmp_path / "libero"
+    with pytest.raises(ConversionError, match=f"distinct names.*{demos.name}"):
+        convert_libero.convert([demos, twin], out, image_size=SIZE, progress=False)
+    assert not out.exists()
