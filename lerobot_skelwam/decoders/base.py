@@ -96,7 +96,8 @@ class Decoder(abc.ABC):
         whose TCP poses lie nearest the target's."""
         e = self.embodiment
         x_preferred = e.home if x_preferred is None else e.check_configuration(torch.as_tensor(x_preferred, dtype=torch.float64))
-        starts = torch.cat([x_preferred[None], self._nearest_seeds(target)[:nearest_seeds],
+        nearest = self._nearest_seeds(target)[:nearest_seeds] if nearest_seeds else x_preferred[:0, None].expand(0, e.dof)
+        starts = torch.cat([x_preferred[None], nearest,
                             e.random_configurations(num_seeds, torch.Generator().manual_seed(seed))])
         results = [self.decode_target(target, x0, x_preferred, bound_velocity=False) for x0 in starts]
         reached = [r for r in results if r.reached]
