@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import signal
 import threading
@@ -55,12 +56,16 @@ def next_state_actions(states: np.ndarray) -> np.ndarray:
     return np.concatenate([states[1:], states[-1:]]).astype(np.float32)
 
 
+VALIDATION_FRACTION = 20 / 467  # the paper's validation share of the LIBERO demos (20 of 467)
+
+
 def validation_order(keys_by_group: dict[str, list[str]], fraction: float) -> tuple[list[str], int]:
     """All keys, training first then validation, and the number of training keys. Validation takes
-    the last ``fraction`` of each group (at least one per group of two or more when fraction > 0)."""
+    the last ceil(``fraction`` x n) keys of each group of n >= 2 (at most n - 1): the episodes
+    ``lerobot-train --dataset.eval_split=fraction`` holds out of each task."""
     train, val = [], []
     for keys in keys_by_group.values():
-        n_val = 0 if fraction <= 0 or len(keys) < 2 else max(1, round(fraction * len(keys)))
+        n_val = 0 if fraction <= 0 or len(keys) < 2 else min(len(keys) - 1, math.ceil(fraction * len(keys)))
         train += keys[: len(keys) - n_val]
         val += keys[len(keys) - n_val :]
     return train + val, len(train)

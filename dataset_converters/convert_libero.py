@@ -16,8 +16,9 @@ and wrist views, and z comes from the recorded joints by FK, with the jaw comman
   grip-site position, axis-angle of LIBERO's own quaternion, finger joints), ``action`` (LIBERO's 7-D),
   for baselines trained on the same demos.
 
-Every input is checked before anything is written; validation takes the last ``val_fraction``
-of each task's demos (the paper: 20 of 467). Both datasets record the render profile of their images
+Every input is checked before anything is written; validation takes the last ceil(``val_fraction``
+x n) of each task's n >= 2 demos (the paper: 20 of 467), which ``lerobot-train
+--dataset.eval_split=<val_fraction>`` holds out. Both datasets record the render profile of their images
 (``meta/skelwam.json`` ``render_profile``; evaluation must render with the same one) and each
 episode's paired trial (``paired_trials``: the init state and fixture seed it was recorded in).
 """
@@ -41,6 +42,7 @@ from lerobot_skelwam.dataset_metadata import PAIRED_TRIALS_KEY, RENDER_PROFILE_K
 from lerobot_skelwam.vision.render_profile import DEFAULT_RENDER_PROFILE, RENDER_PROFILES, render_profile
 
 from .canonical_dataset import (
+    VALIDATION_FRACTION,
     AtomicDatasetWriter,
     ConversionError,
     canonical_features,
@@ -98,7 +100,8 @@ def collect(paths: list[Path]) -> list[SourceDemo]:
                 demo = read_demo(path, name)
                 if demo.obs["joint_states"].shape[1] != 7:
                     raise ConversionError(f"{path}:{name}: joint_states has {demo.obs['joint_states'].shape[1]} columns, the Panda 7")
-                trial = {"init_state_index": demo.init_state_index or 0, "scene_seed": demo.scene_seed}
+                # a sampled scene has no init state (None): its demo is replayed from its own states
+                trial = {"init_state_index": demo.init_state_index, "scene_seed": demo.scene_seed}
                 demos.append(SourceDemo(f"{path.name}:{name}", path, name, task, trial))
         except DemoFileError as err:
             raise ConversionError(str(err)) from err
@@ -146,7 +149,7 @@ def replay(env: LiberoCross10Env, source: SourceDemo) -> tuple[list[dict], list[
 
 
 def convert(paths: list[Path], output_dir: Path, repo_id: str = "local/skelwam_libero", image_size: int = 224,
-            val_fraction: float = 20 / 467, resume: bool = False, progress: bool = True,
+            val_fraction: float = VALIDATION_FRACTION, resume: bool = False, progress: bool = True,
             native_views: bool = False, profile: str = DEFAULT_RENDER_PROFILE) -> dict[str, Path]:
     """Convert ``paths`` (see the module docstring); returns the canonical and native dataset folders.
     ``native_views`` also writes the native views into the canonical dataset (what the w/o-V ablation,
@@ -208,7 +211,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--output-dir", type=Path, required=True)
     parser.add_argument("--repo-id", default="local/skelwam_libero", help="dataset repo id (the Hub repo with --push-to-hub)")
     parser.add_argument("--image-size", type=int, default=224)
-    parser.add_argument("--val-fraction", type=float, default=20 / 467)
+    parser.add_argument("--val-fraction", type=float, default=VALIDATION_FRACTION)
     parser.add_argument("--render-profile", default=DEFAULT_RENDER_PROFILE, choices=sorted(RENDER_PROFILES),
                         help="how images are rendered: fast (default) or libero (exactly as LIBERO renders)")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted conversion")

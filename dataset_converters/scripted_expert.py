@@ -8,8 +8,12 @@ controller): the expert moves a goal pose along the waypoints and sends, each st
 from the measured TCP to it (at most 5 cm ahead, LIBERO's full-scale action); a
 top-down rim grasp for bowls, a top-down grasp across the thinner side for bottles, cans and the
 book, a closed-gripper push in two axis-aligned legs for the plate.
-Only successful episodes are kept. Episode k of a task starts from paired trial
-``first_trial + k``; every file records its trial per demo (``init_state_index``) so a converter
+An episode goes on for ``POST_SUCCESS_STEPS`` after LIBERO first reports success (so that a replay
+which lags the demo still gets the last push) and is kept only if it still succeeds then. Episode k
+of a task starts from paired trial ``first_trial + k`` (LIBERO's init state, what evaluation uses), or
+with ``--scenes sampled`` from the scene LIBERO's own placement samplers draw for seed
+``SAMPLED_SCENE_SEED + first_trial + k`` (training data no evaluated trial shares); every file records
+its scene per demo (``init_state_index``, None for a sampled one, and ``scene_seed``) so a converter
 can replay it in the same scene. Supported goals: ``on(bowl, plate)``, ``in(object, region)``
 (cans and bottles into the basket, the book into the caddy), ``on(plate, table region)``, and
 several objects on one region side by side (LIBERO-10's two moka pots on the stove, which starts
@@ -32,7 +36,7 @@ from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT
 from lerobot_skelwam.embodiments.model import subtree_bodies
 from lerobot_skelwam.envs.cross10_tasks import Cross10Task, select_tasks, task_files
 from lerobot_skelwam.envs.libero_conventions import GRIPPER_CLOSE, GRIPPER_OPEN, axis_angle_matrix, matrix_quat_wxyz, osc_scale
-from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
+from lerobot_skelwam.envs.libero_cross10 import SCENES, LiberoCross10Env
 
 from .libero_hdf5 import Demo, write_demo_file
 
@@ -42,6 +46,8 @@ PUSH_TILT = 0.6  # rad
 
 
 GOAL_LEAD = 0.05  # metres: the furthest the expert's goal runs ahead of the TCP (one unit of LIBERO's action)
+SAMPLED_SCENE_SEED = 100_000  # sampled scene k: reset seed SAMPLED_SCENE_SEED + k, far from the trials' seeds (SCENE_SEED + j)
+POST_SUCCESS_STEPS = 10  # steps the plan goes on after the first success (a push stops at the region's edge otherwise)
 
 
 def _towards(p: np.ndarray, goal: np.ndarray, step: float) -> np.ndarray:
@@ -100,9 +106,9 @@ def body_bounds(model: mujoco.MjModel, data: mujoco.MjData, root_body: str) -> t
 class ScriptedExpert:
     """Plans and executes one task in a Panda ``LiberoCross10Env`` with the ``eef`` interface."""
 
-    def __init__(self, task: Cross10Task, rotation_speed: float = 0.06):
+    def __init__(self, task: Cross10Task, rotation_speed: float = 0.06, scene: str = "init_state"):
         self.task = task
-        self.env = LiberoCross10Env(SOURCE_EMBODIMENT, task, action_type="eef", cameras=False, hard_reset=False)
+        self.env = LiberoCross10Env(SOURCE_EMBODIMENT, task, action_type="eef", cameras=False, hard_reset=False, scene=scene)
         self.rotation_speed = rotation_speed
 
     def close(self) -> None:
@@ -241,19 +247,21 @@ class ScriptedExpert:
         out["gripper_states"].append(state[6:8])
 
     def rollout(self, trial: int, max_steps: int | None = None) -> tuple[bool, Demo]:
-        """Run paired trial ``trial``; returns success and the recorded demo (states before each action)."""
+        """Run paired trial ``trial`` (in a sampled scene: the scene of seed ``SAMPLED_SCENE_SEED + trial``);
+        returns success and the recorded demo (states before each action)."""
         env = self.env
         env.trial = trial
-        _, info = env.reset()
+        sampled = env.scene_source == "sampled"
+        _, info = env.reset(seed=SAMPLED_SCENE_SEED + trial if sampled else None)
         waypoints = self.plan()
         max_steps = max_steps or self.task.episode_length
         out = {k: [] for k in ("states", "actions", "joint_states", "gripper_states", "ee_pos", "ee_ori")}
-        success, steps = False, 0
+        success, steps, success_at = False, 0, None
         queue = list(waypoints)
         hold = reached_at = None
         grip = OPEN
         p_goal, R_goal = env.tcp_pose_world()  # the expert's own goal: it leads the TCP along the path
-        while steps < max_steps and not success:
+        while steps < max_steps and (success_at is None or steps - success_at < POST_SUCCESS_STEPS):
             while queue and callable(queue[0]):  # a step planned when it starts
                 queue[0:1] = queue[0]()
             w = queue[0] if queue else None
@@ -267,6 +275,7 @@ class ScriptedExpert:
             self._record(out, action)
             _, _, success, _, _ = env.step(action)
             steps += 1
+            success_at = steps if success and success_at is None else success_at
             if w is None:
                 continue
             if reached_at is None and np.linalg.norm(w.p - p_goal) < 1e-9 and np.linalg.norm(env.tcp_pose_world()[0] - w.p) < w.tol:
@@ -277,14 +286,17 @@ class ScriptedExpert:
                 queue.pop(0)
                 reached_at = None
         obs = {k: np.asarray(out[k]) for k in ("joint_states", "gripper_states", "ee_pos", "ee_ori")}
-        demo = Demo(np.asarray(out["actions"]), np.asarray(out["states"]), obs, init_state_index=trial, scene_seed=info["seed"])
+        demo = Demo(np.asarray(out["actions"]), np.asarray(out["states"]), obs, init_state_index=None if sampled else trial,
+                    scene_seed=info["seed"])
         return success, demo
 
 
-def generate(task: Cross10Task, episodes: int, output_dir: Path, first_trial: int = 0, progress: bool = True) -> dict:
-    """Roll out ``episodes`` paired trials, write the successful ones to ``<output_dir>/<task key>_demo.hdf5``;
-    returns the task's record (attempts, successes, rate, file)."""
-    expert = ScriptedExpert(task)
+def generate(task: Cross10Task, episodes: int, output_dir: Path, first_trial: int = 0, progress: bool = True,
+             scene: str = "init_state") -> dict:
+    """Roll out ``episodes`` paired trials (``scene="sampled"``: as many sampled scenes), write the
+    successful ones to ``<output_dir>/<task key>_demo.hdf5``; returns the task's record (attempts,
+    successes, rate, file, scene)."""
+    expert = ScriptedExpert(task, scene=scene)
     try:
         demos, outcomes = [], []
         for k in tqdm(range(episodes), desc=task.key, unit="episode", disable=not progress):
@@ -295,7 +307,7 @@ def generate(task: Cross10Task, episodes: int, output_dir: Path, first_trial: in
         env = expert.env
         record = {"task": task.key, "language": env.task_description, "attempts": episodes, "successes": int(sum(outcomes)),
                   "success_rate": float(np.mean(outcomes)) if outcomes else 0.0, "trials": [first_trial + k for k in range(episodes)],
-                  "succeeded": [first_trial + k for k, ok in enumerate(outcomes) if ok]}
+                  "succeeded": [first_trial + k for k, ok in enumerate(outcomes) if ok], "scene": scene}
         if demos:
             path = write_demo_file(output_dir / f"{task.key}_demo.hdf5", env.task_description, task.key, task_files(task).bddl_file, demos,
                                    env_args={"robot": SOURCE_EMBODIMENT, "task": task.key, "action": "libero_delta_eef"})
@@ -310,12 +322,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tasks", default="all", help="task keys or groups (select_tasks syntax); unsupported ones are reported")
     parser.add_argument("--episodes", type=int, default=10, help="attempts per task (paired trials first_trial ...)")
     parser.add_argument("--first-trial", type=int, default=0)
+    parser.add_argument("--scenes", choices=SCENES, default="init_state",
+                        help="init_state: LIBERO's init state of each paired trial (what evaluation uses); sampled: "
+                             "scenes LIBERO's placement samplers draw (seed SAMPLED_SCENE_SEED + k), none of them an evaluation trial")
     parser.add_argument("--output-dir", type=Path, required=True)
     args = parser.parse_args(argv)
     records = []
     for task in select_tasks(args.tasks):
         try:
-            records.append(generate(task, args.episodes, args.output_dir, args.first_trial))
+            records.append(generate(task, args.episodes, args.output_dir, args.first_trial, scene=args.scenes))
         except UnsupportedTask as err:
             records.append({"task": task.key, "attempts": 0, "successes": 0, "success_rate": 0.0, "unsupported": str(err)})
     args.output_dir.mkdir(parents=True, exist_ok=True)

@@ -6,11 +6,17 @@ the table (x, m), a riser (z, m), a yaw (rad), and for the continuum arm a forwa
 about y, rad). For each candidate, the arm's eef decoder starts at the Panda's initial TCP pose
 (multi-start IK) and then follows, warm-started, every ``--stride``-th TCP pose of the first
 ``--demos`` scripted demonstrations of each task (the Panda's recorded joints by FK, Panda base
-frame). Per task it scores the share of poses reached (1 mm, 0.5 deg), the joint-limit margin
+frame). Per task it scores the share of poses reached (1 mm, 0.5 deg, with the arm's body clear of
+the table: the interior centerline samples p_1..p_3 ``BODY_CLEARANCE`` above the Panda's base plane,
+which the table top lies 12 mm below and the floor scenes' floor at), the joint-limit margin
 (5th percentile over the poses, rad) and the control periods one demo step needs at the arm's
-velocity limits (95th percentile: the interface's slow-down). The chosen mount reaches the start
-and every pose, and has the largest worst-task margin less ``SLOW_PENALTY`` per period of slow-down
-beyond one; without a mount that reaches everything, the one that reaches most.
+velocity limits (95th percentile: the interface's slow-down). The start is solved as the env
+solves it (``initial_configuration``'s seeds) and must lie ``START_MARGIN`` inside every joint limit,
+so the arm can move from it in every direction. Of the mounts that do, the chosen one reaches every
+pose and has the largest worst-task margin less ``SLOW_PENALTY`` per period of slow-down beyond one;
+without a mount that reaches everything, the one that reaches most. Yaw is not searched: every rigid
+target's first joint turns about its base's z axis, so a base yaw only shifts joint 1, whose range
+(at least +-2.88 rad) is centred on the workspace at yaw 0.
 
     python experiments/mount_search.py --demos-dir outputs/replay/demos --robots all [--write]
 
@@ -39,6 +45,8 @@ Z_GRID = (0.0, 0.1, 0.2, 0.3)  # metres of riser
 PITCH_GRID = (1.6, 2.0, 2.4)  # rad, the continuum arm's forward-down tilt
 REFINE = (0.05, 0.05, 0.2)  # half spacings of x, z (m) and pitch (rad)
 SLOW_PENALTY = 0.05  # rad of margin given up per control period of slow-down beyond one
+START_MARGIN = 0.2  # rad, the least distance of the start configuration from every joint limit
+BODY_CLEARANCE = 0.05  # metres above the Panda's base plane for the arm's interior centerline samples (link radii)
 REACHED = 0.995  # share of the poses a mount must reach to count as reaching them all
 DT = 0.05  # s, LIBERO's control period
 
@@ -98,7 +106,7 @@ def _decoder(name: str):
 def evaluate(name: str, mount: tuple, paths: dict[str, list[np.ndarray]], stride: int) -> dict:
     """Reach, margin and slow-down per task of arm ``name`` on ``mount`` (x, z, yaw, pitch)."""
     from lerobot_skelwam.embodiments import load_embodiment
-    from lerobot_skelwam.envs.libero_robots import panda_initial_tcp
+    from lerobot_skelwam.envs.libero_robots import START_NEAREST_SEEDS, panda_initial_tcp
 
     e = load_embodiment(name)
     decoder = _decoder(name)
@@ -110,15 +118,23 @@ def evaluate(name: str, mount: tuple, paths: dict[str, list[np.ndarray]], stride
         T = torch.from_numpy(T_base_panda @ T_panda_tcp)
         return decoder.targets.from_pose(T[:3, 3], T[:3, :3])
 
-    start = decoder.initialize_target(target(panda_initial_tcp().matrix()))
-    tasks = {"start": {"reached": float(start.reached), "margin": float(torch.minimum(start.x - lo, hi - start.x).min()), "slowdown": 1.0}}
+    T_panda_base = torch.from_numpy(mount_pose(*mount).matrix())
+
+    def clear(x: torch.Tensor) -> bool:
+        """The arm's body (centerline samples p_1..p_3) clear of the table at ``x``."""
+        points = e.centerline(x)[1:4]
+        z = points @ T_panda_base[2, :3] + T_panda_base[2, 3]
+        return bool((z > BODY_CLEARANCE).all())
+
+    start = decoder.initialize_target(target(panda_initial_tcp().matrix()), nearest_seeds=START_NEAREST_SEEDS)
+    tasks = {"start": {"reached": float(start.reached and clear(start.x)), "margin": float(torch.minimum(start.x - lo, hi - start.x).min()), "slowdown": 1.0}}
     for task, demos in paths.items():
         reached, margins, periods = [], [], []
         for poses in demos:
             x = start.x
             for T in poses:
                 r = decoder.decode_target(target(T), x, x, bound_velocity=False)
-                reached.append(r.reached)
+                reached.append(r.reached and clear(r.x))
                 margins.append(float(torch.minimum(r.x - lo, hi - r.x).min()))
                 periods.append(float(((r.x - x).abs() / step).max()))
                 x = r.x
@@ -127,7 +143,12 @@ def evaluate(name: str, mount: tuple, paths: dict[str, list[np.ndarray]], stride
     reach = min(t["reached"] for t in tasks.values())
     margin = min(t["margin"] for t in tasks.values())
     slowdown = max(t["slowdown"] for t in tasks.values())
-    score = margin - SLOW_PENALTY * (slowdown - 1.0) if reach >= REACHED else reach - 10.0
+    if not tasks["start"]["reached"] or tasks["start"]["margin"] < START_MARGIN:
+        score = tasks["start"]["margin"] - 20.0
+    elif reach >= REACHED:
+        score = margin - SLOW_PENALTY * (slowdown - 1.0)
+    else:
+        score = reach - 10.0
     return {"mount": mount, "reached": reach, "margin": margin, "slowdown": slowdown, "score": score, "tasks": tasks}
 
 

@@ -9,8 +9,10 @@ the policy's. The interface time-scales what the arm's velocity limits do not al
 ``--max-slowdown`` control periods per state); LIBERO's horizon counts control periods, so a slow
 arm pays for it. Per (arm, task) cell: success with 95% Wilson intervals, the slow-down (control
 periods per demo step), the TCP's distance from the demo's path (mm, task frame), the start pose's
-gap, and how each demo step's decode ended (reached; not reached with a joint on its velocity bound
-after time scaling; on a position limit only; unreachable with no limit active).
+gap, how each demo step's decode ended (reached; not reached with a joint on its velocity bound
+after time scaling; on a position limit only; unreachable with no limit active), and the share of
+steps in which the arm's body (its links or mount, not the gripper) touched the scene: a collision
+the Panda's posture did not have.
 
     python experiments/skeleton_replay.py --datasets outputs/replay/datasets --output-dir outputs/replay \
         --tasks all --robots all --trials 10 --jobs 2
@@ -49,6 +51,10 @@ def episode_actions(dataset: Path, episodes: int) -> list[tuple[np.ndarray, np.n
     if available < episodes:
         raise ValueError(f"{dataset} holds {available} episodes; {episodes} trials need as many (one demo per paired trial)")
     trials = read_dataset_metadata(dataset).get(PAIRED_TRIALS_KEY) or [{"init_state_index": j, "scene_seed": None} for j in range(available)]
+    sampled = [e for e in range(episodes) if trials[e]["init_state_index"] is None]
+    if sampled:
+        raise ValueError(f"{dataset}: episodes {sampled} were recorded in sampled scenes, which no paired trial holds; "
+                         "the ceiling replays demos made with skelwam-scripted-demos --scenes init_state")
     ds = LeRobotDataset("local/replay", root=dataset, episodes=list(range(episodes)))
     table = ds.hf_dataset.with_format("numpy", columns=["episode_index", "action", "observation.state"])[:]
     out = []
@@ -86,8 +92,10 @@ def replay_arm(robot: str, task_key: str, demos: list[tuple[np.ndarray, np.ndarr
     from lerobot_skelwam.skeleton import rot6d_to_matrix, rotation_angle_between
 
     (task,) = select_tasks(task_key)
+    # the scene is built once and restored per trial (hard_reset=False: each trial's objects and fixtures
+    # are still placed as with a rebuild, see the env's tests), which saves a ~3 s XML compile per trial
     env = LiberoCross10Env(robot, task, action_type="skeleton", cameras=False, episode_length=episode_length,
-                           max_slowdown=max_slowdown or DEFAULT_MAX_SLOWDOWN)
+                           max_slowdown=max_slowdown or DEFAULT_MAX_SLOWDOWN, hard_reset=False)
     trials = []
     try:
         for actions, first_state, paired in demos:
@@ -96,7 +104,7 @@ def replay_arm(robot: str, task_key: str, demos: list[tuple[np.ndarray, np.ndarr
             start_gap = float(np.abs(obs["skeleton_state"][TRACK] - first_state[TRACK]).max())
             start_turn = float(rotation_angle_between(*(rot6d_to_matrix(torch.as_tensor(s[ROTATION], dtype=torch.float64))
                                                         for s in (obs["skeleton_state"], first_state))))
-            errors, statuses, tcp, slowdowns, success, steps, truncated, info = [], [], [], [], False, 0, False, {}
+            errors, statuses, tcp, slowdowns, bumps, success, steps, truncated, info = [], [], [], [], [], False, 0, False, {}
             while not (success or truncated):
                 action = actions[min(steps, len(actions) - 1)]  # past its end the demo holds its last command
                 obs, _, success, truncated, info = env.step(action.astype(np.float32))
@@ -105,6 +113,7 @@ def replay_arm(robot: str, task_key: str, demos: list[tuple[np.ndarray, np.ndarr
                     errors.append(float(np.linalg.norm(p_task - action[TRACK])))
                     statuses.append(decode_outcome(info))
                     slowdowns.append(info["decode_slowdown"])
+                    bumps.append(bool(env.scene_contacts(gripper=False)))
                     tcp.append(p_task)
                 steps += 1
             off_path = path_distance(np.array(tcp), np.vstack([first_state[TRACK], actions[: len(tcp), TRACK]]))
@@ -113,7 +122,7 @@ def replay_arm(robot: str, task_key: str, demos: list[tuple[np.ndarray, np.ndarr
                            "start_rotation_gap_deg": float(np.degrees(start_turn)),
                            "tcp_error_mm_mean": 1000 * float(np.mean(errors)), "tcp_error_mm_max": 1000 * float(np.max(errors)),
                            "off_path_mm_max": 1000 * float(off_path.max()), "slowdown_mean": float(np.mean(slowdowns)),
-                           "slowdown_max": int(np.max(slowdowns)),
+                           "slowdown_max": int(np.max(slowdowns)), "body_contact_pct": 100 * float(np.mean(bumps)),
                            "decode_pct": {s: 100 * statuses.count(s) / len(statuses) for s in STATUSES}})
     finally:
         env.close()
@@ -132,7 +141,9 @@ def cell_row(robot: str, task: str, trials: list[dict]) -> dict:
             "start_tcp_gap_mm": largest("start_tcp_gap_mm"), "start_rotation_gap_deg": largest("start_rotation_gap_deg"),
             "tcp_error_mm_mean": mean("tcp_error_mm_mean"), "off_path_mm_max": largest("off_path_mm_max"),
             "slowdown_mean": mean("slowdown_mean"), "slowdown_max": int(largest("slowdown_max")),
-            "decode_pct": {s: float(np.mean([t["decode_pct"][s] for t in trials])) for s in STATUSES}}
+            "decode_pct": {s: float(np.mean([t["decode_pct"][s] for t in trials])) for s in STATUSES},
+            # cells replayed before the body-contact count was kept have none
+            "body_contact_pct": mean("body_contact_pct") if all("body_contact_pct" in t for t in trials) else None}
 
 
 def heatmap(rows: list[dict], robots: list[str], tasks: list[str], labels: dict[str, str], path: Path) -> None:
@@ -176,13 +187,15 @@ def report(rows: list[dict], robots: list[str], tasks: list[str], labels: dict[s
         lo, hi = wilson_interval(k, n)
         lines.append(f"| {labels[robot]} | " + " | ".join(
             f"{cells[robot, t]['successes']}/{cells[robot, t]['episodes']}" if (robot, t) in cells else "-" for t in tasks)
-            + f" | {100 * k / max(n, 1):.0f}% ({100 * lo:.0f}-{100 * hi:.0f}) |")
+            + (f" | {100 * k / n:.0f}% ({100 * lo:.0f}-{100 * hi:.0f}) |" if n else " | - |"))
     lines += ["", "| Arm | task | success (95% Wilson) | slow-down mean / max | TCP off the demo path, max (mm) | start gap (mm / deg) "
-              "| demo steps decoded: reached / velocity-bound / position-limited / unreachable (%) |", "|---|---|---|---|---|---|---|"]
+              "| demo steps decoded: reached / velocity-bound / position-limited / unreachable (%) | arm body touching the scene (% of steps) |",
+              "|---|---|---|---|---|---|---|---|"]
     lines += [f"| {labels[r['robot']]} | {r['task']} | {r['success']:.0f} ({r['wilson95'][0]:.0f}-{r['wilson95'][1]:.0f}) "
               f"| {r['slowdown_mean']:.2f} / {r['slowdown_max']} | {r['off_path_mm_max']:.1f} "
               f"| {r['start_tcp_gap_mm']:.1f} / {r['start_rotation_gap_deg']:.1f} | "
-              + " / ".join(f"{r['decode_pct'][s]:.0f}" for s in STATUSES) + " |"
+              + " / ".join(f"{r['decode_pct'][s]:.0f}" for s in STATUSES)
+              + (" | - |" if r["body_contact_pct"] is None else f" | {r['body_contact_pct']:.0f} |")
               for robot in robots for t in tasks if (r := cells.get((robot, t)))]
     return lines
 

@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--output-dir", type=Path, default=Path("outputs/transfer"))
     parser.add_argument("--task", default="cross_spatial_0")
-    parser.add_argument("--demos", type=int, default=50, help="scripted attempts: LIBERO's 50 initial states of the task")
+    parser.add_argument("--demos", type=int, default=50, help="scripted attempts, each in a scene LIBERO's samplers draw (none an evaluated trial)")
     parser.add_argument("--steps", type=int, default=1500, help="training steps per SkelWAM stage (the baseline gets both)")
     parser.add_argument("--trials", type=int, default=10)
     parser.add_argument("--episode-length", type=int, default=0, help="0: LIBERO's per-suite length")

@@ -74,6 +74,7 @@ class PipelineConfig:
     output_dir: Path
     tasks: str = "cross_spatial_0"
     demos: int = 8  # scripted attempts per task (the expert succeeds on almost all)
+    scenes: str = "sampled"  # demos in scenes LIBERO's samplers draw (none an evaluated trial), or init_state
     image_size: int = 64  # canonical view side (pixels); the tiny preset reads 64x64 views
     preset: str = "skelwam_tiny"  # policy_configs/<preset>_stage_a|b.json
     steps_a: int = 800
@@ -96,8 +97,11 @@ class PipelineConfig:
     def __post_init__(self):
         from .envs.cross10_tasks import INIT_STATES_PER_TASK
 
-        if not 1 <= self.demos <= INIT_STATES_PER_TASK:
-            raise ValueError(f"demos must be in [1, {INIT_STATES_PER_TASK}]: attempt k uses the task's initial state k")
+        if self.scenes == "init_state" and not 1 <= self.demos <= INIT_STATES_PER_TASK:
+            raise ValueError(f"demos must be in [1, {INIT_STATES_PER_TASK}] with scenes=init_state: attempt k uses the task's "
+                             "initial state k")
+        if self.demos < 1:
+            raise ValueError(f"demos must be at least 1, got {self.demos}")
 
     def robot_list(self) -> list[str]:
         if self.robots == "all":
@@ -188,7 +192,7 @@ class Pipeline:
 
         out = self.paths["demos"]
         out.mkdir(parents=True, exist_ok=True)
-        records = [generate(task, self.c.demos, out) for task in select_tasks(self.c.tasks)]
+        records = [generate(task, self.c.demos, out, scene=self.c.scenes) for task in select_tasks(self.c.tasks)]
         if not any(r.get("file") for r in records):
             raise RuntimeError(f"the scripted expert succeeded on none of {self.c.demos} attempts for {self.c.tasks}")
         (out / "success_report.json").write_text(json.dumps(records, indent=2))
@@ -215,14 +219,24 @@ class Pipeline:
     def _trained(self, run: tuple[str, str]) -> bool:
         return (self.checkpoint(*run) / "model.safetensors").is_file()
 
+    @staticmethod
+    def _held_out(root: Path) -> list[str]:
+        """``lerobot-train``'s split for the converter's: its validation episodes are not trained on."""
+        from .dataset_converters.canonical_dataset import VALIDATION_FRACTION
+
+        splits = json.loads((root / "meta" / "info.json").read_text()).get("splits", {})
+        return [f"--dataset.eval_split={VALIDATION_FRACTION}"] if "validation" in splits else []
+
     def _train_command(self, method: str, stage: str, out: Path) -> tuple[list[str], int]:
         if method == "diffusion":
             steps = self.c.steps_a + self.c.steps_b  # the baseline gets both stages' budget
-            data = [f"--dataset.repo_id={self.c.repo_id}_native", f"--dataset.root={self.paths['native']}", *DIFFUSION_ARGS]
+            data = [f"--dataset.repo_id={self.c.repo_id}_native", f"--dataset.root={self.paths['native']}", *DIFFUSION_ARGS,
+                    *self._held_out(self.paths["native"])]
         else:
             steps = self.c.steps_a if stage == "a" else self.c.steps_b
             data = [f"--config_path={policy_config_path(f'{self.c.preset}_stage_{stage}')}", f"--dataset.repo_id={self.c.repo_id}",
-                    f"--dataset.root={self.paths['dataset']}", f"--policy.view_size=[{self.c.image_size},{self.c.image_size}]"]
+                    f"--dataset.root={self.paths['dataset']}", f"--policy.view_size=[{self.c.image_size},{self.c.image_size}]",
+                    *self._held_out(self.paths["dataset"])]
             if method == "skelwam_wo_v":
                 data.append("--policy.skeleton_views=false")
             if stage == "b":
@@ -286,10 +300,27 @@ class Pipeline:
 
         report_dir = self.paths["report"]
         write_report(self.paths["eval"] / RESULTS_FILE, report_dir)
+        with (report_dir / "report.md").open("a") as f:
+            f.write("\n" + self.data_statement() + "\n")
         videos = [v for m in self.c.methods for v in sorted((self.paths["eval"] / "runs" / m).glob("*/videos/*/eval_episode_0.mp4"))]
         (report_dir / "videos").mkdir(exist_ok=True)
         for video in videos[: self.c.videos]:  # runs/<method>/<robot>-<task>/videos/<group>/eval_episode_0.mp4
             shutil.copy2(video, report_dir / "videos" / f"{video.parents[3].name}-{video.parents[2].name}.mp4")
+
+    def data_statement(self) -> str:
+        """What the policies were trained on and what they were evaluated on (the report's last section)."""
+        from .dataset_converters.scripted_expert import SAMPLED_SCENE_SEED
+
+        records = json.loads((self.paths["demos"] / "success_report.json").read_text())
+        demos = ", ".join(f"{r['task']} {r['successes']}/{r['attempts']}" for r in records)
+        if self.c.scenes == "sampled":
+            trained = (f"scripted Franka demos in scenes LIBERO's placement samplers drew for seeds {SAMPLED_SCENE_SEED}-"
+                       f"{SAMPLED_SCENE_SEED + self.c.demos - 1} ({demos} succeeded), so no evaluated trial is a training scene")
+        else:
+            trained = (f"scripted Franka demos from LIBERO's init states 0-{self.c.demos - 1} ({demos} succeeded): "
+                       f"evaluated trials 0-{min(self.c.trials, self.c.demos) - 1} were training scenes")
+        return (f"## Data\n\n- Trained on: {trained}.\n- Evaluated on: LIBERO's fixed init states, paired trials 0-{self.c.trials - 1} "
+                f"of each task, on {self.c.robots}.\n")
 
     def stage_hub(self) -> None:
         from .hub_cards import stage_uploads, upload
@@ -307,6 +338,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--output-dir", type=Path, default=d.output_dir)
     p.add_argument("--tasks", default=d.tasks, help="LIBERO-Cross10 tasks (keys, groups, 'all'; comma-separated)")
     p.add_argument("--demos", type=int, default=d.demos, help="scripted attempts per task")
+    p.add_argument("--scenes", choices=("sampled", "init_state"), default=d.scenes,
+                   help="where the demos are recorded: sampled scenes (default; held out from evaluation) or the init states")
     p.add_argument("--image-size", type=int, default=d.image_size)
     p.add_argument("--preset", default=d.preset, help="policy_configs preset: skelwam_tiny or skelwam (paper size)")
     p.add_argument("--steps-a", type=int, default=d.steps_a)

@@ -15,11 +15,13 @@ gripper:
   type: native
   joints: [joint7, joint8]
   stroke: 0.088
-  # ASSUMPTION: TCP between the finger pads, 0.137 m along link6's x (the approach axis);
-  # fingers travel along y. TCP z = link6 x.
-  tcp: {body: link6, pos: [0.137, 0, 0], quat: [0.7071068, 0, 0.7071068, 0]}
-# LIBERO-Cross10 installation. ASSUMPTION: from the Panda's mount the ARX L5 misses the Panda's
-# initial TCP by 50 mm; on a 0.15 m riser 0.20 m closer to the table it reaches it exactly,
-# 0.39 rad from every joint limit.
+  # The TCP lies between the finger pads 9.2 mm inside the fingertips (as LIBERO's Panda's does),
+  # 0.1474 m along link6's x (the approach axis; the pads' centre is 0.137 m); fingers travel along y. TCP z = link6 x, TCP x = link6 z (so that the Panda's start orientation
+  # puts joint6 mid-range: with TCP x = -link6 z it sat on its -pi limit).
+  tcp: {body: link6, pos: [0.1474, 0, 0], quat: [0, 0.7071068, 0, 0.7071068]}
+# LIBERO-Cross10 installation. ASSUMPTION (2026-12-17, experiments/mount_search.py): of the
+# searched mounts this one reaches the Panda's start TCP pose and the scripted demos' TCP poses of every task
+# within the joint limits; worst-task 5th-percentile limit margin 0.21 rad, slow-down
+# 1.00. A riser is not modelled as a body.
 simulation:
-  mount: {pos: [0.20, 0.0, 0.15]}
+  mount: {pos: [0.35, 0.0, 0.25]}

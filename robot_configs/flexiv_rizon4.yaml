@@ -14,3 +14,9 @@ home: [0.0, -0.6981, 0.0, 1.5708, 0.0, 0.6981, 0.0]
 # 0.081 m along link7's z axis.
 flange: {body: link7, pos: [0, 0, 0.081], quat: [1, 0, 0, 0]}
 gripper: {type: shared}
+# LIBERO-Cross10 installation. ASSUMPTION (2026-12-17, experiments/mount_search.py): of the
+# searched mounts this one reaches the Panda's start TCP pose and the scripted demos' TCP poses of every task
+# within the joint limits; worst-task 5th-percentile limit margin 0.20 rad, slow-down
+# 1.00. A riser is not modelled as a body.
+simulation:
+  mount: {pos: [0.00, 0.0, 0.20]}

@@ -17,9 +17,9 @@ velocity_limits: [1.57, 1.57, 1.57, 1.57, 1.57, 1.57]
 home: [3.1416, 0.4, 1.2, 0.0, 1.5708, 0.0]   # TCP in front of the base (+x), pointing down
 flange: {body: flange, pos: [0, 0, 0], quat: [1, 0, 0, 0]}   # the generated model puts a flange body at DH frame 6
 gripper: {type: shared}
-# LIBERO-Cross10 installation. ASSUMPTION: the mini2 (0.42 m upper arm + forearm) misses the
-# Panda's initial TCP by 156 mm from the Panda's mount; 0.20 m closer to the table on a 0.15 m
-# riser it reaches it exactly, 0.55 rad from every joint limit (on a 0.05 m riser joint 5 sat
-# 0.04 rad from its limit and the arm could not move up).
+# LIBERO-Cross10 installation. ASSUMPTION (2026-12-17, experiments/mount_search.py): of the
+# searched mounts this one reaches no more than 73.3% of the scripted demos' TCP poses of its worst task
+# within the joint limits; worst-task 5th-percentile limit margin 0.00 rad, slow-down
+# 1.94. A riser is not modelled as a body.
 simulation:
-  mount: {pos: [0.20, 0.0, 0.15]}
+  mount: {pos: [0.35, 0.0, 0.15]}

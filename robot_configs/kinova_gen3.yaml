@@ -15,3 +15,9 @@ home: [0.0, 0.26179939, 3.14159265, -2.26892803, 0.0, 0.95993109, 1.57079633]
 # The Menagerie model's interface site (pinch_site) is the tool flange.
 flange: {body: bracelet_link, pos: [0, 0, -0.061525], quat: [0, 1, 0, 0]}
 gripper: {type: shared}
+# LIBERO-Cross10 installation. ASSUMPTION (2026-12-17, experiments/mount_search.py): of the
+# searched mounts this one reaches the Panda's start TCP pose and the scripted demos' TCP poses of every task
+# within the joint limits; worst-task 5th-percentile limit margin 0.29 rad, slow-down
+# 1.26. A riser is not modelled as a body.
+simulation:
+  mount: {pos: [0.10, 0.0, 0.00]}

@@ -15,10 +15,14 @@ gripper:
   type: native
   joints: [left_finger, right_finger]
   stroke: 0.072
-  # The model's pinch site, 0.1 m along gripper_link's x (approach); fingers travel along y. TCP z = link x.
-  tcp: {body: gripper_link, pos: [0.1, 0, 0], quat: [0.7071068, 0, 0.7071068, 0]}
-# LIBERO-Cross10 installation. ASSUMPTION: from the Panda's mount the ViperX reaches the Panda's
-# initial TCP but cannot move 8 cm from it in every direction; 0.10 m closer on a 0.05 m riser it
-# can, 0.76 rad from every joint limit.
+  # Between the fingers 9.2 mm inside the fingertips (as LIBERO's Panda's TCP is), 0.1272 m along
+  # gripper_link's x (approach; the model's pinch site is at 0.1 m); fingers travel along y. TCP z = link x,
+  # TCP x = link z (so that the Panda's start orientation puts wrist_rotate mid-range: with TCP x =
+  # -link z it sat on its -pi limit).
+  tcp: {body: gripper_link, pos: [0.1272, 0, 0], quat: [0, 0.7071068, 0, 0.7071068]}
+# LIBERO-Cross10 installation. ASSUMPTION (2026-12-17, experiments/mount_search.py): of the
+# searched mounts this one reaches the Panda's start TCP pose and the scripted demos' TCP poses of every task
+# within the joint limits; worst-task 5th-percentile limit margin 0.43 rad, slow-down
+# 1.00. A riser is not modelled as a body.
 simulation:
-  mount: {pos: [0.10, 0.0, 0.05]}
+  mount: {pos: [0.30, 0.0, 0.10]}

@@ -16,5 +16,13 @@ gripper:
   joints: [left_driver_joint, right_driver_joint]
   stroke: 0.085
   open_ctrl: lower         # the tendon actuator closes the jaw towards 255
-  # The model's link_tcp site (between the finger pads); fingers travel along y.
-  tcp: {body: xarm_gripper_base_link, pos: [0, 0, 0.172], quat: [1, 0, 0, 0]}
+  # Fingers travel along y. The TCP lies 9.2 mm inside the fingertips, as LIBERO's Panda's does (its
+  # collision geoms reach 9.2 mm past its TCP along the approach), so the skeleton's TCP means the same
+  # contact geometry on every gripper; the model's link_tcp site (0.172 m) is 1.2 mm inside them.
+  tcp: {body: xarm_gripper_base_link, pos: [0, 0, 0.164], quat: [1, 0, 0, 0]}
+# LIBERO-Cross10 installation. ASSUMPTION (2026-12-17, experiments/mount_search.py): of the
+# searched mounts this one reaches the Panda's start TCP pose and the scripted demos' TCP poses of every task
+# within the joint limits; worst-task 5th-percentile limit margin 0.51 rad, slow-down
+# 1.00. A riser is not modelled as a body.
+simulation:
+  mount: {pos: [0.10, 0.0, 0.00]}

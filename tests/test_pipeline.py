@@ -66,6 +66,11 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys):
         assert report[method]["groups"]["industrial"] == target["success"]
     for name in ("report.md", "suites.png", "heatmap_skelwam.png", "heatmap_diffusion.png", "videos/skelwam-ur5e-cross_spatial_0.mp4"):
         assert (out / "report" / name).stat().st_size > 0
+    # the converter's validation episode is held out of training (LeRobot's own eval_split)
+    assert "Train/eval split: 1 train, 1 eval" in (out / "logs" / "train_skelwam_stage_a.log").read_text()
+    # the demos come from sampled scenes, and the report says so beside what was evaluated
+    data = (out / "report" / "report.md").read_text().split("## Data")[1]
+    assert "placement samplers drew" in data and "no evaluated trial is a training scene" in data and "paired trials 0-0" in data
 
     # the staged Hub uploads: the dataset as converted, the checkpoint with its model card
     dataset_repo, policy_repo = repo_ids("tester/skelwam_demo")
@@ -101,10 +106,14 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys):
 
 
 def test_pipeline_config_rejects_more_demos_than_initial_states(tmp_path):
+    """Demos from the init states are at most one per init state; sampled scenes have no such bound."""
     from lerobot_skelwam.pipeline import PipelineConfig
 
     with pytest.raises(ValueError, match=r"demos must be in \[1, 50\]"):
-        PipelineConfig(output_dir=tmp_path, demos=51)
+        PipelineConfig(output_dir=tmp_path, demos=51, scenes="init_state")
+    assert PipelineConfig(output_dir=tmp_path, demos=51).scenes == "sampled"
+    with pytest.raises(ValueError, match="at least 1"):
+        PipelineConfig(output_dir=tmp_path, demos=0)
 
 
 def test_training_progress_is_read_from_lerobot_trains_bar_and_log_lines():

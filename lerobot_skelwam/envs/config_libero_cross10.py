@@ -26,7 +26,7 @@ from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 from ..decoders.skeleton_interface import DEFAULT_MAX_SLOWDOWN
 from ..skeleton.canonical_state import STATE_DIM
-from ..vision.render_profile import DEFAULT_RENDER_PROFILE, check_render_profile, render_profile
+from ..vision.render_profile import DEFAULT_RENDER_PROFILE, check_render_profile, checkpoint_config, render_profile
 from .cross10_tasks import select_tasks
 
 LIBERO_STATE_DIM = 8  # LeRobot's LIBERO state: eef position, axis-angle, two gripper joints
@@ -48,6 +48,7 @@ class LiberoCross10EnvConfig(EnvConfig):
     observation_width: int = 224
     hard_reset: bool = True  # LIBERO's default; False restores the state without rebuilding the scene
     render_profile: str = DEFAULT_RENDER_PROFILE  # fast | libero (exactly as LIBERO renders)
+    episode_log: str | None = None  # JSONL file: one line per finished episode (trial, success, steps, slow-down)
     camera_name_mapping: dict[str, str] | None = None
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
@@ -98,6 +99,7 @@ class LiberoCross10EnvConfig(EnvConfig):
             "control_freq": self.fps,
             "hard_reset": self.hard_reset,
             "render_profile": self.render_profile,
+            "episode_log": self.episode_log,
         }
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):
@@ -108,6 +110,7 @@ class LiberoCross10EnvConfig(EnvConfig):
         policy_path = parser.get_path_arg("policy")  # how lerobot-eval itself finds --policy.path
         if policy_path:
             check_render_profile(policy_path, self.render_profile)
+            self.check_decoder(checkpoint_config(policy_path), policy_path)
         env_cls = gym.vector.AsyncVectorEnv if (use_async_envs and n_envs > 1) else gym.vector.SyncVectorEnv
         out: dict[str, dict[int, gym.vector.VectorEnv]] = {}
         for robot in self.robots:
@@ -119,6 +122,14 @@ class LiberoCross10EnvConfig(EnvConfig):
                 kwargs = {"context": "forkserver"} if env_cls is gym.vector.AsyncVectorEnv else {}
                 out.setdefault(f"{robot}-{task.group}", {})[task.task_id] = env_cls(fns, **kwargs)
         return out
+
+    def check_decoder(self, policy_config: dict, policy_path: str) -> None:
+        """Refuse the full decoder for a policy trained without body supervision (ablation A): its 15 body
+        coordinates are not learned, so only the TCP and jaw of its states mean anything."""
+        if self.action_type == "skeleton" and self.decoder == "full" and policy_config.get("body_supervision") is False:
+            raise ValueError(f"the policy at {policy_path} was trained with body_supervision=false (ablation A): its body "
+                             "coordinates are untrained, and the full decoder would follow them. Evaluate it with "
+                             "--env.decoder=eef (the paper evaluates A with the EEF-only decoder).")
 
     def get_env_processors(self):
         # LeRobot's LIBERO step: images turned 180 degrees (its convention), robot_state -> observation.state

@@ -8,7 +8,9 @@
 ``--eval.n_episodes=J``; episode n of a cell is paired trial n) and appends one record per episode
 to ``results.jsonl`` when the cell has finished. A cell whose records are all there is skipped, so
 a crashed run continues where it stopped; an interrupted cell is run again and its records, keyed
-by (method, robot, task, trial), never count twice. Videos are kept only with ``--videos``.
+by (method, robot, task, trial), never count twice. Videos are kept only with ``--videos``. Each
+record also carries the episode's slow-down (control periods per env step, from the env's
+``episode_log``): the time the arm's interface took beyond LIBERO's horizon's pace.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from .cross10_report import read_results, write_report
 from .cross10_tasks import TRIALS_PER_TASK, select_tasks
 
 RESULTS_FILE = "results.jsonl"
+EPISODE_LOG = "episodes.jsonl"  # the env's own record of each episode in a cell's eval folder
 
 
 def _done(results: Path, method: str) -> set[tuple[str, str, int]]:
@@ -42,7 +45,10 @@ def _cell_records(eval_dir: Path, method: str, robot: str, task_key: str, group:
     successes = cell["metrics"]["successes"] if cell else []
     if len(successes) != trials:
         raise RuntimeError(f"lerobot-eval reported {len(successes)} episodes for {robot}/{task_key}, expected {trials} ({eval_dir})")
-    return [{"method": method, "robot": robot, "task": task_key, "trial": n, "success": bool(s)} for n, s in enumerate(successes)]
+    log = eval_dir / EPISODE_LOG
+    episodes = {int(e["trial"]): e for e in map(json.loads, log.read_text().splitlines())} if log.is_file() else {}
+    return [{"method": method, "robot": robot, "task": task_key, "trial": n, "success": bool(s),
+             **({"slowdown": episodes[n]["slowdown"]} if n in episodes else {})} for n, s in enumerate(successes)]
 
 
 def run_protocol(method: str, output_dir: str | Path, robots: list[str], tasks: str, trials: int, eval_args: list[str],
@@ -62,7 +68,7 @@ def run_protocol(method: str, output_dir: str | Path, robots: list[str], tasks: 
         eval_dir = out / "runs" / method / f"{robot}-{task.key}"
         shutil.rmtree(eval_dir, ignore_errors=True)  # an interrupted cell starts again
         cmd = [cli, *eval_args, "--env.type=libero_cross10", f"--env.robot={robot}", f"--env.task={task.key}",
-               "--env.trial=0", f"--eval.n_episodes={trials}", f"--output_dir={eval_dir}"]
+               "--env.trial=0", f"--eval.n_episodes={trials}", f"--output_dir={eval_dir}", f"--env.episode_log={eval_dir / EPISODE_LOG}"]
         if "--eval.batch_size" not in " ".join(eval_args):
             cmd.append("--eval.batch_size=1")
         run = subprocess.run(cmd, capture_output=True, text=True, env=env)

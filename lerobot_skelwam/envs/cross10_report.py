@@ -66,10 +66,13 @@ def build_report(episodes: list[dict]) -> dict:
     report = {}
     for method, eps in sorted(by_method.items()):
         per_robot = defaultdict(list)
+        slowdowns = defaultdict(list)
         per_cell = defaultdict(list)
         per_suite = defaultdict(list)
         for e in eps:
             per_robot[e["robot"]].append(e["success"])
+            if "slowdown" in e:
+                slowdowns[e["robot"]].append(float(e["slowdown"]))
             per_cell[(e["robot"], e["task"])].append(e["success"])
             if e["robot"] != SOURCE_EMBODIMENT:
                 per_suite[task_group[e["task"]]].append(e["success"])
@@ -87,6 +90,8 @@ def build_report(episodes: list[dict]) -> dict:
             "source": _rate(per_robot[SOURCE_EMBODIMENT]) if SOURCE_EMBODIMENT in per_robot else None,
             "suites": {g: _rate(per_suite[g]) for g in SUITE_GROUPS if g in per_suite},
             "matrix": {f"{r}|{t}": 100.0 * sum(v) / len(v) for (r, t), v in sorted(per_cell.items())},
+            # control periods per env step, mean over the robot's episodes (1: no time scaling)
+            "slowdown": {r: sum(v) / len(v) for r, v in slowdowns.items()},
         }
     return report
 
@@ -104,6 +109,12 @@ def report_markdown(report: dict) -> str:
         cells = [_fmt(m["targets"].get(r, {}).get("success")) for r in ordered]
         source = m["source"]["success"] if m["source"] else None
         lines.append(f"| {method} | " + " | ".join(cells) + f" | {_fmt(m['mean_over_targets'])} | {_fmt(source)} |")
+    lines += ["", "## Slow-down per target (control periods per env step, mean over episodes; 1: none)", "",
+              head.replace(" | Mean |", " |"), "|" + "---|" * (len(ordered) + 2)]
+    for method, m in report.items():
+        slow = m.get("slowdown", {})
+        cells = ["-" if r not in slow else f"{slow[r]:.2f}" for r in ordered]
+        lines.append(f"| {method} | " + " | ".join(cells) + " | " + ("-" if SOURCE_EMBODIMENT not in slow else f"{slow[SOURCE_EMBODIMENT]:.2f}") + " |")
     lines += ["", "## Group means (%)", "", "| Method | " + " | ".join(g.capitalize() for g in REPORT_GROUPS) + " |",
               "|" + "---|" * (len(REPORT_GROUPS) + 1)]
     for method, m in report.items():

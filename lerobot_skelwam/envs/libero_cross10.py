@@ -41,6 +41,8 @@ processor turns into the 8-D ``observation.state`` LIBERO-trained policies expec
 from __future__ import annotations
 
 import contextlib
+import json
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -80,6 +82,7 @@ CANONICAL_VIEWS = ("external", "wrist")
 AGENT_VIEW, WRIST_VIEW = "agentview", "robot0_eye_in_hand"
 DEFAULT_CAMERA_MAPPING = LEROBOT_CAMERA_MAPPING
 JOINT_KP = 1000.0  # joint-position controller stiffness (robosuite scales it by the mass matrix): a 31 rad/s bandwidth
+SCENES = ("init_state", "sampled")  # where a reset's objects come from (see LiberoCross10Env)
 SCENE_SEED = 0  # fixture seed of paired trial 0 when reset is given none; trial j uses SCENE_SEED + j
 _IDENTITY_SCALE = 100.0  # controller input/output range: deltas pass through unscaled
 _PREFIX = "robot0_"
@@ -127,6 +130,11 @@ class LiberoCross10Env(gym.Env):
         hard_reset: LIBERO rebuilds the scene on every reset (its default); False only restores the state.
         render_profile: how images are rendered (``lerobot_skelwam.vision.render_profile``): ``fast``
             (the default) or ``libero`` (exactly as LIBERO renders, for policies trained on its data).
+        episode_log: a JSONL file each finished episode appends one line to: its trial, success, env
+            steps, control periods and slow-down (periods per step), which ``lerobot-eval`` does not keep.
+        scene: ``init_state`` (LIBERO's fixed init state of the paired trial: evaluation) or ``sampled``
+            (the Panda only: the objects where LIBERO's own placement samplers put them for the reset
+            seed, a scene no init state holds: training demonstrations).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -150,6 +158,8 @@ class LiberoCross10Env(gym.Env):
         max_slowdown: int = DEFAULT_MAX_SLOWDOWN,
         hard_reset: bool = True,
         render_profile: str = DEFAULT_RENDER_PROFILE,
+        episode_log: str | None = None,
+        scene: str = "init_state",
     ):
         super().__init__()
         self.render_profile = get_render_profile(render_profile).name  # unknown names raise, listing the known ones
@@ -166,6 +176,13 @@ class LiberoCross10Env(gym.Env):
         self.observation_height, self.observation_width = observation_height, observation_width
         self.camera_name_mapping = camera_name_mapping or DEFAULT_CAMERA_MAPPING
         self.decoder_kind, self.max_slowdown, self.hard_reset = decoder, max_slowdown, hard_reset
+        self.episode_log = Path(episode_log) if episode_log else None
+        if scene not in SCENES:
+            raise ValueError(f"unknown scene {scene!r}; choose one of {SCENES}")
+        if scene == "sampled" and robot != SOURCE_EMBODIMENT:
+            raise ValueError(f"scene='sampled' is for the source ({SOURCE_EMBODIMENT}) demonstrations; {robot} starts from "
+                             "LIBERO's init states (scene='init_state')")
+        self.scene_source = scene
         self.is_source = robot == SOURCE_EMBODIMENT
         self.osc = self.is_source and action_type == "eef"  # LIBERO's own controller drives the Panda
         self._max_episode_steps = episode_length or task.episode_length
@@ -386,8 +403,10 @@ class LiberoCross10Env(gym.Env):
         self._x_measured = self._x_previous = None
         self.current_trial = self.trial
         self.trial += self.trial_stride
+        # a sampled scene: the objects where LIBERO's reset just placed them (NumPy's generator, seeded above)
+        init_state = self.sim.get_state().flatten() if self.scene_source == "sampled" else np.asarray(self._init_states[index])
         with self._libero_controller():
-            self._libero_obs = self._env.set_init_state(self._start_state(np.asarray(self._init_states[index])))
+            self._libero_obs = self._env.set_init_state(self._start_state(init_state))
             self._measure()
             self._x_command, self._jaw = self.measured_configuration(), 1.0
             self._settle()
@@ -402,7 +421,7 @@ class LiberoCross10Env(gym.Env):
             self.interface = SkeletonInterface(self.embodiment, self.task_frame, 1.0 / self.control_freq, self.T_world_base,
                                                kind, x_init, self.max_slowdown)
         self.interface.reset(self._x_command, self._jaw)
-        self._steps = 0
+        self._steps = self._env_steps = 0
         self._resets += 1
         return self._observation(), {"is_success": False, "trial": self.current_trial, "seed": scene_seed}
 
@@ -489,12 +508,37 @@ class LiberoCross10Env(gym.Env):
             raise ValueError(f"{self.action_type} action for {self.robot} has shape {self.action_space.shape}, got {action.shape}")
         periods, facts = self._step_sim(action)
         self._steps += periods
+        self._env_steps += 1
         success = bool(self._env.check_success())
         truncated = self._steps >= self._max_episode_steps
+        if (success or truncated) and self.episode_log is not None:
+            self._log_episode(success)
         info = {"is_success": success, "task": self.task, "trial": self.current_trial, "control_periods": self._steps, **facts}
         return self._observation(), 0.0 if not success else 1.0, success, truncated, info
 
+    def _log_episode(self, success: bool) -> None:
+        record = {"robot": self.robot, "task": self.task, "trial": self.current_trial, "success": success,
+                  "env_steps": self._env_steps, "control_periods": self._steps, "slowdown": self._steps / self._env_steps}
+        self.episode_log.parent.mkdir(parents=True, exist_ok=True)
+        with self.episode_log.open("a") as f:  # one whole line per episode
+            f.write(json.dumps(record) + "\n")
+
     # ---- observations ------------------------------------------------------------------------
+    def scene_contacts(self, gripper: bool = True) -> list[tuple[str, str]]:
+        """(robot body, scene body) pairs in contact now: the arm, its mount or (with ``gripper``) its
+        gripper touching the table, a fixture or an object."""
+        m, d = self.sim.model._model, self.sim.data._data
+        ours = (_PREFIX, "mount0_", "gripper0_") if gripper else (_PREFIX, "mount0_")
+        robot = (_PREFIX, "mount0_", "gripper0_")
+        pairs = []
+        for i in range(d.ncon):
+            a, b = (m.body(m.geom_bodyid[g]).name for g in (d.contact[i].geom1, d.contact[i].geom2))
+            if a.startswith(robot) != b.startswith(robot):
+                a, b = (a, b) if a.startswith(robot) else (b, a)
+                if a.startswith(ours):
+                    pairs.append((a, b))
+        return pairs
+
     def tcp_pose_world(self, x: torch.Tensor | None = None) -> tuple[np.ndarray, np.ndarray]:
         """TCP position (3,) and rotation (3, 3) in the world at arm coordinates ``x`` (default: measured)."""
         p, R = self.embodiment.tcp_pose(self.measured_configuration() if x is None else x)

@@ -2,8 +2,9 @@
 
 LIBERO's problem classes rewrite ``robots=["X"]`` to ``MountedX`` (table, kitchen and study
 scenes) or ``OnTheGroundX`` (floor and living-room scenes). ``register_libero_robot(name)``
-creates both robot classes (placed like LIBERO's Panda: same arena offsets and mount, then the
-embodiment's ``simulation.mount`` transform), their gripper class, and the initial arm
+creates both robot classes (placed like LIBERO's Panda: same arena offsets and pedestal, then the
+embodiment's ``simulation.mount`` transform; an arm moved off the Panda's spot keeps the pedestal
+without its collisions), their gripper class, and the initial arm
 configuration: IK to the Panda's initial TCP pose, the solution nearest the embodiment's home.
 ``start_configuration`` moves it to where a paired trial's init state puts the Panda's TCP.
 """
@@ -34,6 +35,7 @@ def robot_key(name: str) -> str:
 # the start poses keep initialize's random seeds only: with the nearest-pose seeds the ViperX starts
 # on a wrist-flipped branch that drifts 2.1 mm/s when an eef action holds (docs/ceilings.md)
 START_NEAREST_SEEDS = 0
+RETHINK_MOUNT = "RethinkMount"  # the pedestal LIBERO's MountedPanda stands on
 JAW_FLIP_GAIN = 1e-3  # metres of TCP error a jaw flipped by pi must save to be chosen at the start
 
 
@@ -155,6 +157,24 @@ def _gripper_class(key: str, parts: RobosuiteParts, xml: Path):
     return SkelwamGripper
 
 
+@functools.cache
+def _visual_pedestal() -> str:
+    """Register LIBERO's Panda pedestal (robosuite's RethinkMount) with its collisions off; its name."""
+    from robosuite.models.mounts import MOUNT_MAPPING, RethinkMount
+
+    class SkelwamVisualPedestal(RethinkMount):
+        """RethinkMount that collides with nothing: the base of an arm on an unmodelled riser."""
+
+        def __init__(self, idn=0):
+            super().__init__(idn=idn)
+            for geom in self.worldbody.iter("geom"):
+                geom.set("contype", "0")
+                geom.set("conaffinity", "0")
+
+    MOUNT_MAPPING[SkelwamVisualPedestal.__name__] = SkelwamVisualPedestal
+    return SkelwamVisualPedestal.__name__
+
+
 def _robot_class(key: str, placement: str, embodiment: Embodiment, parts: RobosuiteParts, xml: Path, gripper: str):
     from robosuite.models.robots.manipulators.manipulator_model import ManipulatorModel
 
@@ -162,6 +182,10 @@ def _robot_class(key: str, placement: str, embodiment: Embodiment, parts: Robosu
     init_qpos = embodiment.kinematic_joint_positions(initial_configuration(embodiment.name)).numpy()
     offsets = _shifted(_panda_offsets(), mount.pos)
     rotated = np.abs(mount.quat - [1, 0, 0, 0]).max() > 1e-9
+    # an arm installed where the Panda is stands on the Panda's pedestal; shifted towards the table or
+    # raised, the pedestal would reach through the table into the scene (the stove's knob touched it at
+    # 0.25 m), so it keeps the pedestal's offsets and looks but not its collision geometry
+    pedestal = (RETHINK_MOUNT if np.abs(mount.pos).max() < 1e-9 else _visual_pedestal()) if placement == "Mounted" else None
 
     def __init__(self, idn=0):
         ManipulatorModel.__init__(self, str(xml), idn=idn)
@@ -171,7 +195,7 @@ def _robot_class(key: str, placement: str, embodiment: Embodiment, parts: Robosu
     attrs = {
         "__init__": __init__,
         "__doc__": f"{embodiment.display_name} for LIBERO scenes ({placement}), generated from the embodiment registry.",
-        "default_mount": property(lambda self: "RethinkMount" if placement == "Mounted" else None),
+        "default_mount": property(lambda self: pedestal),
         "default_gripper": property(lambda self: gripper),
         "default_controller_config": property(lambda self: "default_panda"),
         "init_qpos": property(lambda self: init_qpos.copy()),

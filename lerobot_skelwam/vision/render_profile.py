@@ -112,15 +112,22 @@ def trained_render_profile(pretrained_path: str | Path) -> str | None:
     that of its training dataset when that dataset is on this machine (``train_config.json``); None
     when neither says."""
     folder = Path(pretrained_path)
-    config = folder / "config.json" if folder.is_dir() else _hub_config(str(pretrained_path))
-    if config is not None and config.is_file() and json.loads(config.read_text()).get(RENDER_PROFILE_KEY):
-        return json.loads(config.read_text())[RENDER_PROFILE_KEY]
+    config = checkpoint_config(pretrained_path)
+    if config.get(RENDER_PROFILE_KEY):
+        return config[RENDER_PROFILE_KEY]
     train_config = folder / "train_config.json"
     if train_config.is_file():
         root = json.loads(train_config.read_text()).get("dataset", {}).get("root")
         if root:
             return dataset_render_profile(root)
     return None
+
+
+def checkpoint_config(pretrained_path: str | Path) -> dict:
+    """A checkpoint's ``config.json`` (local folder, else the Hub); {} when there is none to read."""
+    folder = Path(pretrained_path)
+    config = folder / "config.json" if folder.is_dir() else _hub_config(str(pretrained_path))
+    return json.loads(config.read_text()) if config is not None and config.is_file() else {}
 
 
 def _hub_config(repo_id: str) -> Path | None:

@@ -113,7 +113,7 @@ def test_canonical_views_hold_no_robot_pixels(converted):
 def test_lerobot_train_accepts_the_canonical_dataset(converted, tmp_path, monkeypatch):
     _, folders = converted
     cmd = [
-        str(Path(sys.executable).with_name("lerobot-train")), f"--config_path={policy_config_path('skelwam_tiny_stage_b')}",
+        str(Path(sys.executable).with_name("lerobot-train")), f"--config_path={policy_config_path('skelwam_tiny_stage_a')}",  # Stage B would need a Stage A checkpoint
         "--dataset.repo_id=local/skelwam_libero", f"--dataset.root={folders['canonical']}", f"--output_dir={tmp_path / 'train'}",
         "--steps=3", "--batch_size=2", "--save_freq=3", "--log_freq=1", "--wandb.enable=false",
     ]
@@ -167,6 +167,7 @@ def test_canonical_actions_replayed_open_loop_redo_the_demo(converted):
     assert trial["success"] and trial["steps"] <= trial["demo_steps"] + 5, trial
     assert trial["tcp_error_mm_max"] < 30.0, trial  # one control step of lag at the demo's speed
     assert trial["decode_pct"]["reached"] > 95.0, trial  # the Franka's IK reaches its own demo's targets
+    assert trial["body_contact_pct"] == 0.0, trial  # only the gripper touches the scene on the demo's own path
 
 
 def test_an_interrupted_conversion_leaves_no_dataset_and_resumes(demos, tmp_path, monkeypatch):

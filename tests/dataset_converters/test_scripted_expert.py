@@ -1,9 +1,11 @@
 """The scripted Franka expert in the real LIBERO-Cross10 scenes."""
 
+import numpy as np
 import pytest
 
 from lerobot_skelwam.dataset_converters.scripted_expert import OPEN, ScriptedExpert, UnsupportedTask
-from lerobot_skelwam.envs.cross10_tasks import all_tasks, select_tasks
+from lerobot_skelwam.envs.cross10_tasks import TRIALS_PER_TASK, all_tasks, select_tasks
+from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
 
 SEEDS = 5  # paired trials per task here; `skelwam-scripted-demos --episodes 10` gives the 10-seed table
 LONG_SEEDS = 2  # the moka-pot task takes ~500 steps a trial
@@ -44,3 +46,38 @@ def test_the_moka_pots_go_side_by_side_and_a_goal_without_a_strategy_is_declared
             expert.plan()
     finally:
         expert.close()
+
+
+def _object_positions(env) -> np.ndarray:
+    """(n, 3) positions of the scene's free-joint objects (world, m)."""
+    model, data = env.sim.model._model, env.sim.data._data
+    free = [j for j in range(model.njnt) if model.jnt_type[j] == 0]
+    return np.stack([data.qpos[model.jnt_qposadr[j] : model.jnt_qposadr[j] + 3] for j in free])
+
+
+@pytest.mark.slow
+def test_a_sampled_scene_is_no_evaluation_trial_is_reproducible_and_solved():
+    """``--scenes sampled``: LIBERO's placement samplers draw the objects for the seed. The scene is none
+    of the task's init states (some object 1 cm or more from where every init state has it), the same
+    seed draws it again, and the expert solves it; its demo records no init state."""
+    from lerobot_skelwam.dataset_converters.scripted_expert import SAMPLED_SCENE_SEED
+
+    expert = ScriptedExpert(select_tasks("cross_spatial_0")[0], scene="sampled")
+    try:
+        env = expert.env
+        env.reset(seed=SAMPLED_SCENE_SEED)
+        sampled = _object_positions(env)
+        env.reset(seed=SAMPLED_SCENE_SEED)
+        assert np.abs(_object_positions(env) - sampled).max() < 1e-9
+        trials = LiberoCross10Env("panda", select_tasks("cross_spatial_0")[0], cameras=False, hard_reset=False)
+        try:
+            for trial in range(TRIALS_PER_TASK):
+                trials.trial = trial
+                trials.reset()
+                assert np.abs(_object_positions(trials) - sampled).max() > 0.01, f"the sampled scene is trial {trial}'s"
+        finally:
+            trials.close()
+        ok, demo = expert.rollout(0)
+    finally:
+        expert.close()
+    assert ok and demo.init_state_index is None and demo.scene_seed == SAMPLED_SCENE_SEED

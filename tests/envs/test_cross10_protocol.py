@@ -19,6 +19,8 @@ def test_protocol_runs_cells_resumes_and_reports(tmp_path, monkeypatch):
     records = read_results(results)
     assert sorted((r["robot"], r["task"], r["trial"]) for r in records) == [("ur5e", "cross_goal_8", 0), ("ur5e", "cross_goal_8", 1)]
     assert not (out / "runs" / "trivial" / "ur5e-cross_goal_8" / "videos").exists()  # videos only on request
+    # the env's episode log gives each record its slow-down: 4 eef steps, one control period each
+    assert [r["slowdown"] for r in records] == [1.0, 1.0]
 
     def no_eval(*args, **kwargs):
         raise AssertionError("a finished cell was evaluated again")
@@ -38,3 +40,4 @@ def test_protocol_runs_cells_resumes_and_reports(tmp_path, monkeypatch):
 
     cross10_protocol.main(["report", "--output-dir", str(out)])
     assert (out / "report" / "report.md").is_file() and (out / "report" / "heatmap_trivial.png").is_file()
+    assert "## Slow-down per target" in (out / "report" / "report.md").read_text()

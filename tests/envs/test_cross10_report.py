@@ -29,7 +29,8 @@ def test_report_counts_means_groups_and_suites(tmp_path):
     records = []
     # ur5e: cross_spatial_0 trials 0..9, 7 successes; jaka_mini2: 3 of 10 on cross_goal_8; panda source 10/10
     records += [{"method": "m", "robot": "ur5e", "task": "cross_spatial_0", "trial": j, "success": j < 7} for j in range(10)]
-    records += [{"method": "m", "robot": "jaka_mini2", "task": "cross_goal_8", "trial": j, "success": j < 3} for j in range(10)]
+    records += [{"method": "m", "robot": "jaka_mini2", "task": "cross_goal_8", "trial": j, "success": j < 3, "slowdown": 1.0 + j / 10}
+                for j in range(10)]
     records += [{"method": "m", "robot": "panda", "task": "cross_goal_8", "trial": j, "success": True} for j in range(10)]
     records.append({"method": "m", "robot": "ur5e", "task": "cross_spatial_0", "trial": 9, "success": True})  # rerun wins
     report = build_report(read_results(_write(tmp_path, records)))["m"]
@@ -44,6 +45,7 @@ def test_report_counts_means_groups_and_suites(tmp_path):
     assert spatial["wilson95"] == pytest.approx([100 * low, 100 * high])
     assert report["suites"]["cross_goal"]["episodes"] == 10  # the Panda's episodes are not pooled with targets
     assert report["matrix"]["jaka_mini2|cross_goal_8"] == pytest.approx(30.0)
+    assert report["slowdown"] == {"jaka_mini2": pytest.approx(1.45)}  # only records that carry one
 
 
 def test_write_report_produces_json_markdown_and_pictures(tmp_path):

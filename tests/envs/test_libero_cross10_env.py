@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -46,6 +47,29 @@ def _start_offset(env, q_panda) -> tuple[float, float]:
     return float(np.linalg.norm(p.numpy() - goal.pos)), float(angle)
 
 
+FINGERTIP_TOLERANCE = 1.5e-3  # metres: every gripper's fingertips lie as far past its TCP as the Panda's
+
+
+def _fingertip_reach(env) -> float:
+    """How far (m) the gripper's collision geometry reaches past the TCP along the approach axis."""
+    m, d = env.sim.model._model, env.sim.data._data
+    p, R = env.tcp_pose_world()
+    reach = -np.inf
+    for g in range(m.ngeom):
+        if not m.body(m.geom_bodyid[g]).name.startswith("gripper0_") or not (m.geom_contype[g] or m.geom_conaffinity[g]):
+            continue
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+            mesh = m.geom_dataid[g]
+            local = m.mesh_vert[m.mesh_vertadr[mesh] : m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
+        elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+            local = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * m.geom_size[g]
+        else:
+            raise AssertionError(f"{env.robot}: gripper geom type {m.geom_type[g]} not measured here")
+        points = d.geom_xpos[g] + local @ d.geom_xmat[g].reshape(3, 3).T
+        reach = max(reach, float(((points - p) @ R[:, 2]).max()))
+    return reach
+
+
 # metres, radians from the start pose: the continuum arm's mount puts the Panda's start at its bend
 # limits, so some trials' starts are only as near as its limits allow
 START_TOLERANCE = {"feagine_a03": (0.04, 0.12)}
@@ -56,7 +80,8 @@ START_TOLERANCE = {"feagine_a03": (0.04, 0.12)}
 def test_every_target_builds_resets_from_every_paired_init_and_holds(task):
     """Per task: the Panda and every target reset from the ten paired inits: objects and fixtures at the
     Panda's poses, the Panda at the init state's joints and every target with its TCP where the Panda's
-    is (as its initial configuration reached it); then each holds still for 1 s."""
+    is (as its initial configuration reached it), touching nothing of the scene; then each holds still
+    for 1 s."""
     reference = None
     for robot in [SOURCE_EMBODIMENT, *target_embodiment_names()]:
         env = _env(robot, task, num_steps_wait=0, hard_reset=False)
@@ -65,6 +90,7 @@ def test_every_target_builds_resets_from_every_paired_init_and_holds(task):
             for trial in range(TRIALS_PER_TASK):
                 obs, info = env.reset()
                 assert info["trial"] == trial and np.isfinite(obs["skeleton_state"]).all(), robot
+                assert not env.scene_contacts(), f"{robot} trial {trial}: touches the scene at its start: {env.scene_contacts()}"
                 poses.append(_object_qpos(env))
                 block = RobotBlock.of(env.sim.model._model, env.scene.robots[0])
                 q_panda = panda_arm_joints(np.asarray(env._init_states[trial]), env.sim.model._model, block)
@@ -96,12 +122,23 @@ def _probe(env) -> tuple[np.ndarray, list]:
     return env.tcp_pose_world()[0] - p0, statuses
 
 
+CLOSE_STEPS = 10
+
+
+def _close_jaw(env) -> None:
+    for _ in range(CLOSE_STEPS):
+        env.step(np.array([0, 0, 0, 0, 0, 0, 1.0]))  # LIBERO's +1 closes
+
+
 @pytest.fixture(scope="module")
 def panda_probe():
+    """The Panda's +z probe displacement (world, m) and its closed fingertips' reach past the TCP (m)."""
     env = _env(SOURCE_EMBODIMENT, "cross_spatial_0", "eef")
     try:
         env.reset()
-        return _probe(env)[0]
+        displacement = _probe(env)[0]
+        _close_jaw(env)
+        return displacement, _fingertip_reach(env)
     finally:
         env.close()
 
@@ -110,20 +147,23 @@ def panda_probe():
 @pytest.mark.parametrize("robot", target_embodiment_names())
 def test_eef_actions_mean_on_every_arm_what_osc_makes_them_mean_on_the_panda(robot, panda_probe):
     """LIBERO's 7-D action on a target arm: a zero delta holds (with a zero gripper command holding the
-    jaw), and a +z probe moves the TCP as LIBERO's OSC_POSE moves the Panda's, within 20%."""
+    jaw), a +z probe moves the TCP as LIBERO's OSC_POSE moves the Panda's, within 20%, and the closed
+    fingertips reach as far past the TCP as the Panda's (the skeleton's TCP is the same contact point)."""
     env = _env(robot, "cross_spatial_0", "eef")
+    probe, fingertips = panda_probe
     try:
         env.reset()
         assert _hold_drift(env, "eef") < 2e-3
         d, statuses = _probe(env)
-        along, reference = d[PROBE_AXIS], panda_probe[PROBE_AXIS]
+        along, reference = d[PROBE_AXIS], probe[PROBE_AXIS]
         assert abs(along / reference - 1) < PROBE_TOLERANCE, f"moved {1e3 * along:.1f} mm, the Panda {1e3 * reference:.1f} mm"
         assert np.abs(np.delete(d, PROBE_AXIS)).max() < PROBE_TOLERANCE * reference, f"moved {d}"
         assert statuses.count("reached") >= PROBE_STEPS - 2, statuses  # every step reports its IK outcome
         fingers_open = env._finger_state(env.sim.data.qpos, "pos")
-        for _ in range(10):
-            env.step(np.array([0, 0, 0, 0, 0, 0, 1.0]))  # close
+        _close_jaw(env)
         fingers_closed = env._finger_state(env.sim.data.qpos, "pos")
+        reach = _fingertip_reach(env)
+        assert abs(reach - fingertips) < FINGERTIP_TOLERANCE, f"fingertips {1e3 * reach:.1f} mm past the TCP, the Panda's {1e3 * fingertips:.1f}"
         for _ in range(5):
             obs, *_ = env.step(np.zeros(7))  # 0 holds: the jaw does not open again
         fingers = env._finger_state(env.sim.data.qpos, "pos")

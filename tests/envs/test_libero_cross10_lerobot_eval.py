@@ -79,3 +79,19 @@ def test_a_libero_format_policy_runs_unchanged_through_lerobot_eval(robot, liber
     assert info["overall"]["n_episodes"] == 1 and info["per_group"][f"{robot}-cross_spatial"]["n_episodes"] == 1
     video = out / "videos" / f"{robot}-cross_spatial_0" / "eval_episode_0.mp4"
     assert video.is_file() and video.stat().st_size > 0
+
+
+def test_a_policy_trained_without_body_supervision_is_refused_the_full_decoder(tmp_path, monkeypatch):
+    """Ablation A (body_supervision=false) evaluates with the EEF-only decoder; the full one is refused."""
+    from lerobot_skelwam.envs.config_libero_cross10 import LiberoCross10EnvConfig
+
+    checkpoint = tmp_path / "wo_a"
+    checkpoint.mkdir()
+    (checkpoint / "config.json").write_text(json.dumps({"type": "skelwam", "body_supervision": False}))
+    monkeypatch.setattr(sys, "argv", ["lerobot-eval", f"--policy.path={checkpoint}"])
+    with pytest.raises(ValueError, match="--env.decoder=eef"):
+        LiberoCross10EnvConfig(robot="ur5e", task="cross_spatial_0").create_envs(1)
+    envs = LiberoCross10EnvConfig(robot="ur5e", task="cross_spatial_0", decoder="eef").create_envs(1)
+    for vector_envs in envs.values():
+        for env in vector_envs.values():
+            env.close()

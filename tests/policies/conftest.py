@@ -14,6 +14,15 @@ def tiny_policy(stage: str, **overrides) -> SkelWAMPolicy:
     return SkelWAMPolicy(SkelWAMConfig.from_preset(f"skelwam_tiny_stage_{stage.lower()}", **overrides))
 
 
+def stage_b_from_stage_a(folder) -> SkelWAMPolicy:
+    """A tiny Stage B policy started, as lerobot-train starts it, from a saved tiny Stage A checkpoint."""
+    tiny_policy("A").save_pretrained(folder)
+    config = SkelWAMConfig.from_preset("skelwam_tiny_stage_b")
+    config.pretrained_path = folder
+    torch.manual_seed(0)
+    return SkelWAMPolicy.from_pretrained(folder, config=config)
+
+
 def make_batch(stage: str, batch_size: int = 2, seed: int = 0) -> dict:
     """A LeRobot-style training batch: views (B, [T,] 3, 96, 96) in [0, 1], state, 32-step chunks.
 

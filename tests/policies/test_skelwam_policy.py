@@ -8,7 +8,7 @@ from lerobot_skelwam.policies.skelwam import SkelWAMConfig
 from lerobot_skelwam.policies.skelwam.jaw_events import first_switch, rebuild_jaw_track
 from lerobot_skelwam.policies.skelwam.modeling_skelwam import SkelWAMPolicy
 
-from .conftest import HORIZON, make_batch, observation, tiny_policy
+from .conftest import HORIZON, make_batch, observation, stage_b_from_stage_a, tiny_policy
 
 
 def _switches(track: torch.Tensor) -> torch.Tensor:
@@ -107,8 +107,8 @@ def _train_steps(policy, stage, steps=3):
         optimizer.step()
 
 
-def test_stage_b_freezes_video_expert_bit_identically():
-    policy = tiny_policy("B")
+def test_stage_b_freezes_video_expert_bit_identically(tmp_path):
+    policy = stage_b_from_stage_a(tmp_path)
     before = {n: p.detach().clone() for n, p in policy.named_parameters()}
     _train_steps(policy, "B")
     after = dict(policy.named_parameters())
@@ -117,6 +117,11 @@ def test_stage_b_freezes_video_expert_bit_identically():
     trained = [n for n in after if not torch.equal(before[n], after[n])]
     assert trained and all(".action." in n or "proprio_encoder" in n or "jaw_event_head" in n for n in trained)
     assert any("jaw_event_head" in n for n in trained)
+
+
+def test_stage_b_without_a_stage_a_checkpoint_is_refused():
+    with pytest.raises(ValueError, match="--policy.pretrained_path="):
+        tiny_policy("B").get_optim_params()
 
 
 def test_stage_a_updates_only_configured_video_blocks():
@@ -133,8 +138,8 @@ def test_stage_a_updates_only_configured_video_blocks():
 
 
 @pytest.mark.slow
-def test_stage_b_overfits_a_fixed_batch():
-    policy = tiny_policy("B")
+def test_stage_b_overfits_a_fixed_batch(tmp_path):
+    policy = stage_b_from_stage_a(tmp_path)
     batch = make_batch("B")
     repeated = {k: v.repeat(4, *([1] * (v.ndim - 1))) if torch.is_tensor(v) else v * 4 for k, v in batch.items()}
     steps = 500

@@ -315,6 +315,11 @@ class SkelWAMPolicy(FastWAMPolicy):
             module.requires_grad_(True)
 
     def get_optim_params(self) -> list[Tensor]:
+        """The trained parameters; Stage B refuses to train without the Stage A weights it freezes."""
+        if self.config.stage == "B" and self.config.pretrained_path is None:
+            raise ValueError("SkelWAM Stage B freezes the whole video expert, so it must start from a Stage A "
+                             "checkpoint: pass --policy.pretrained_path=<Stage A run>/checkpoints/last/pretrained_model "
+                             "(skelwam-pipeline does), or train --policy.stage=A first.")
         return [p for p in self.parameters() if p.requires_grad]
 
     # Batch adaptation --------------------------------------------------------------------------
