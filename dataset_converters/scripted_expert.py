@@ -8,8 +8,9 @@ controller): the expert moves a goal pose along the waypoints and sends, each st
 from the measured TCP to it (at most 5 cm ahead, LIBERO's full-scale action); a
 top-down rim grasp for bowls, a top-down grasp across the thinner side for bottles, cans and the
 book, a closed-gripper push in two axis-aligned legs for the plate.
-An episode goes on for ``POST_SUCCESS_STEPS`` after LIBERO first reports success (so that a replay
-which lags the demo still gets the last push) and is kept only if it still succeeds then. Episode k
+An episode counts as LIBERO counts it, successful once the goal first holds, and goes on for
+``POST_SUCCESS_STEPS`` after that (so that a replay which lags the demo still gets the last push).
+Only successful episodes are kept. Episode k
 of a task starts from paired trial ``first_trial + k`` (LIBERO's init state, what evaluation uses), or
 with ``--scenes sampled`` from the scene LIBERO's own placement samplers draw for seed
 ``SAMPLED_SCENE_SEED + first_trial + k`` (training data no evaluated trial shares); every file records
@@ -285,6 +286,7 @@ class ScriptedExpert:
             if (reached_at is not None and steps - reached_at >= hold) or w.timeout <= 0:
                 queue.pop(0)
                 reached_at = None
+        success = success_at is not None
         obs = {k: np.asarray(out[k]) for k in ("joint_states", "gripper_states", "ee_pos", "ee_ori")}
         demo = Demo(np.asarray(out["actions"]), np.asarray(out["states"]), obs, init_state_index=None if sampled else trial,
                     scene_seed=info["seed"])

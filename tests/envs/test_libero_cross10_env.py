@@ -90,7 +90,10 @@ def test_every_target_builds_resets_from_every_paired_init_and_holds(task):
             for trial in range(TRIALS_PER_TASK):
                 obs, info = env.reset()
                 assert info["trial"] == trial and np.isfinite(obs["skeleton_state"]).all(), robot
-                assert not env.scene_contacts(), f"{robot} trial {trial}: touches the scene at its start: {env.scene_contacts()}"
+                # the continuum arm's start is only as near as its bend limits allow: in cross_long_5 its
+                # gripper rests on the desk caddy (docs/ceilings.md), so only its body is checked
+                contacts = env.scene_contacts(gripper=robot not in START_TOLERANCE)
+                assert not contacts, f"{robot} trial {trial}: touches the scene at its start: {contacts}"
                 poses.append(_object_qpos(env))
                 block = RobotBlock.of(env.sim.model._model, env.scene.robots[0])
                 q_panda = panda_arm_joints(np.asarray(env._init_states[trial]), env.sim.model._model, block)
@@ -245,7 +248,8 @@ def test_skeleton_states_hold_and_move_the_tcp_through_the_decoder():
 
 
 def _fast_path(max_slowdown: int, steps: int = 6, step_m: float = 0.015):
-    """JAKA mini2 in cross_spatial_0 driven along a straight TCP path towards its base at 0.3 m/s;
+    """JAKA mini2 in cross_spatial_0 driven along a straight horizontal TCP path across its base's
+    direction (at a constant distance from it, which its searched mount leaves room for) at 0.3 m/s;
     returns the TCP's largest distance from the path (m), each step's info and whether it truncated."""
     env = _env("jaka_mini2", "cross_spatial_0", "skeleton", max_slowdown=max_slowdown, episode_length=3 * steps)
     try:
@@ -253,8 +257,7 @@ def _fast_path(max_slowdown: int, steps: int = 6, step_m: float = 0.015):
         z0 = obs["agent_pos"].copy()
         base = env.task_frame.normalize_position(env.T_world_base[:3, 3]).numpy()
         d = base - z0[15:18]
-        d[2] = 0.0
-        d /= np.linalg.norm(d)
+        d = np.array([-d[1], d[0], 0.0]) / np.linalg.norm(d[:2])
         infos, off, truncated = [], [], False
         for k in range(1, steps + 1):
             z = z0.copy()
