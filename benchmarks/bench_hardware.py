@@ -1,11 +1,12 @@
-"""Control-loop timing against the simulated JAKA controller on loopback, and the skeleton
+"""Control-loop timing against the simulated JAKA controller on loopback (the real controller's
+format: ~4 kB state frames every 30 ms, start-up stages that take their time), and the skeleton
 deployment step's cost per control tick.
 
     python benchmarks/bench_hardware.py [--seconds 3] [--ticks 20]
 
 - reply latency: ``servo_j`` command to its reply (the protocol round trip);
 - command -> state: a ``servo_j`` step to the first streamed state that reports it (the reply,
-  one servo cycle and one state-stream period: ~8-16 ms on the real controller);
+  one servo cycle and up to one 30 ms state-stream period: ~8-38 ms);
 - servo cycle: period of the set points the robot streams (goal 8 ms, jitter = its spread) while
   actions arrive at 30 Hz;
 - skeleton deployment per tick (JAKA mini2 / Feagine A03, 640x480 cell frames, 224 px views, one

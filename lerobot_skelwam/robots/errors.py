@@ -17,3 +17,7 @@ class ProtocolError(SkelWAMError, RuntimeError):
 
 class CommandRefused(SkelWAMError, RuntimeError):
     """The controller refused a command (its errorCode and errorMsg are in the message)."""
+
+
+class OperatorTimeout(SkelWAMError, TimeoutError):
+    """An operator's action the driver waits for (e.g. holding free drive) did not happen in time."""

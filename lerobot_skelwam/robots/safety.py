@@ -71,20 +71,21 @@ class ServoStreamer:
 
     def set_target(self, x: np.ndarray, x_measured: np.ndarray) -> None:
         """A new target (already clamped). After a watchdog stop, motion resumes from ``x_measured``."""
+        resumed = self.tripped
+        if resumed:
+            self.backend.servo_mode(True)  # may take the controller's settle time
         now = time.monotonic()
-        if self.tripped:
-            self.backend.servo_mode(True)
-            with self._lock:
-                self._point = np.asarray(x_measured, dtype=np.float64).copy()
-            self.tripped = False
-            if self.watchdog_trips:
-                logger.warning("actions resumed after a watchdog stop: servo re-entered at the measured configuration")
         with self._lock:
-            dt = now - self._last_action
-            if dt < 5 * self._period:  # the action period, smoothed; a long gap does not count
+            if resumed:
+                self._point = np.asarray(x_measured, dtype=np.float64).copy()
+            elif (dt := now - self._last_action) < 5 * self._period:  # the action period, smoothed; a long gap does not count
                 self._period = float(np.clip(0.7 * self._period + 0.3 * dt, self.backend.cycle_s, 0.5))
             self._start, self._goal = self._point.copy(), np.asarray(x, dtype=np.float64).copy()
             self._t_goal, self._last_action = now, now
+        if resumed:
+            self.tripped = False  # only now: the watchdog counts from this action
+            if self.watchdog_trips:
+                logger.warning("actions resumed after a watchdog stop: servo re-entered at the measured configuration")
 
     def _next_point(self, now: float) -> np.ndarray:
         with self._lock:

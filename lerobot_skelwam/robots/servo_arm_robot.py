@@ -103,9 +103,14 @@ class ServoArmRobot(Robot):
             if goal.shape != lower.shape or np.any(goal < lower) or np.any(goal > upper):
                 raise ValueError(f"start_pose {goal.tolist()} is not {lower.size} values inside the joint limits")
             self.backend.move_to(goal, self.config.start_speed_rad_s, timeout_s=60.0)
-        state = self._state()
         if self._drag:
             self.backend.drag_mode(True)
+        self._start_streaming(self._state())
+
+    def _start_streaming(self, state: ArmState) -> None:
+        """A fresh set-point stream from the measured configuration (servo mode is entered with the next action)."""
+        if self.streamer is not None:
+            self.streamer.stop()
         self._x_command, self._jaw_command = state.x.copy(), None
         self.streamer = ServoStreamer(self.backend, self.limits, state.x, self.config.watchdog_timeout_s).start()
         if self.deployment is not None:
@@ -152,12 +157,22 @@ class ServoArmRobot(Robot):
             except Exception as err:  # a lost link must not keep the rest from closing
                 logger.warning("%s: %s while disconnecting", self, err)
 
-    def clear_fault(self) -> None:
-        """Acknowledge a controller fault once its cause is removed (an operator's decision); then
-        disconnect and connect again to resume."""
+    def clear_fault(self, timeout_s: float = 5.0) -> None:
+        """Acknowledge a controller fault once its cause is removed (an operator's decision): the
+        controller's error is cleared (JAKA: ``clear_error``), the drives are enabled again if the
+        fault dropped them (an emergency stop cuts the power), and the next action resumes motion from
+        the measured configuration. Raises RobotFault if the controller still reports a fault."""
         if self.backend is None:
             raise DeviceNotConnectedError(f"{self} is not connected")
         self.backend.clear_fault()
+        deadline = time.monotonic() + timeout_s
+        while (fault := self.backend.read().fault) is not None:
+            if time.monotonic() > deadline:
+                raise RobotFault(f"{self}: the fault is still reported {timeout_s:.0f} s after clearing it: {fault}")
+            time.sleep(0.02)
+        self.backend.enable()
+        self._start_streaming(self._state())
+        logger.info("%s: fault cleared; motion resumes with the next action", self)
 
     # ---- observation and action ---------------------------------------------------------------
     def _state(self) -> ArmState:
@@ -165,7 +180,7 @@ class ServoArmRobot(Robot):
         if state.fault:
             if self.streamer is not None:
                 self.streamer.stop()
-            raise RobotFault(f"{self}: {state.fault}; motion stopped. Remove the cause, call clear_fault(), then reconnect.")
+            raise RobotFault(f"{self}: {state.fault}; motion stopped. Remove the cause, then call clear_fault() to resume.")
         return state
 
     def _check(self) -> ArmState:

@@ -15,10 +15,10 @@ BIN = Path(sys.executable).parent
 
 
 @contextmanager
-def sim_jaka_process(camera_fps: float = 10.0):
-    """``skelwam-sim-jaka`` on free loopback ports, with cameras; yields its ports."""
+def sim_jaka_process(camera_fps: float = 10.0, *args: str):
+    """``skelwam-sim-jaka`` on free loopback ports, with cameras (and ``args``); yields its ports."""
     proc = subprocess.Popen([str(BIN / "skelwam-sim-jaka"), "--command-port", "0", "--state-port", "0", "--camera-port", "0",
-                             "--camera-fps", str(camera_fps)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--camera-fps", str(camera_fps), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline()
         if not line:

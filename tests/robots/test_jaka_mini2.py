@@ -1,6 +1,8 @@
-"""JAKA mini2 against the simulated controller on loopback: the protocol client, servo streaming,
-joint moves, the safety layer (limits, per-step bound, watchdog) and fault handling."""
+"""JAKA mini2 against the simulated controller on loopback, in the real controller's format: the
+frame parser, start-up, the protocol client, servo streaming, joint moves, the safety layer (limits,
+per-step bound, watchdog), fault handling and recovery, and drag teaching."""
 
+import json
 import socket
 import threading
 import time
@@ -11,10 +13,10 @@ from lerobot.cameras.zmq import ZMQCameraConfig
 from lerobot.utils.errors import DeviceNotConnectedError
 
 from lerobot_skelwam.robots import JakaMini2, JakaMini2Config
-from lerobot_skelwam.robots.errors import ProtocolError, RobotConnectionError, RobotFault
+from lerobot_skelwam.robots.errors import OperatorTimeout, ProtocolError, RobotConnectionError, RobotFault
 from lerobot_skelwam.robots.jaka_mini2 import jaka_protocol as jp
 from lerobot_skelwam.robots.jaka_mini2.jaka_client import JakaClient
-from lerobot_skelwam.robots.jaka_mini2.sim_controller import JakaSimController
+from lerobot_skelwam.robots.jaka_mini2.sim_controller import JakaSimController, _frame_bytes
 from lerobot_skelwam.robots.skeleton_deployment import SKELETON_KEYS
 from lerobot_skelwam.skeleton import TCP_POSITION
 from lerobot_skelwam.vision.calibration import CalibrationError
@@ -24,7 +26,8 @@ from .sim_processes import wait_until
 
 @pytest.fixture
 def sim():
-    with JakaSimController(command_port=0, state_port=0) as controller:
+    """The real-format controller, power-on and enable shortened (0.3 s, 0.1 s) to keep the tests short."""
+    with JakaSimController(command_port=0, state_port=0, power_on_s=0.3, enable_s=0.1) as controller:
         yield controller
 
 
@@ -38,15 +41,41 @@ def joints(robot, obs) -> np.ndarray:
     return np.array([obs[k] for k in robot.joint_keys])
 
 
-def test_json_stream_splits_fragments_and_skips_garbage():
+def test_json_stream_frames_by_outer_braces_and_skips_garbage():
     stream = jp.JsonStream()
     assert stream.feed(b'{"a": "x}\\"{", "b": [1, {"c": 2}]}{"d"') == [{"a": 'x}"{', "b": [1, {"c": 2}]}]
     assert stream.feed(b': 3}noise{"e": 4}') == [{"d": 3}, {"e": 4}]
     assert stream.malformed == 1
-    # a truncated object followed by whole ones: dropped, the next ones still arrive
-    assert stream.feed(b'{"cmdName": "servo_j", "errorCo{"f": 5}') == [{"f": 5}]
+    # a nested object arriving first is never taken for the frame: the outer object waits for its end
+    assert stream.feed(b'{"extio": {"status": 0}, "err') == []
+    assert stream.feed(b'code": "0x0"}') == [{"extio": {"status": 0}, "errcode": "0x0"}]
     assert stream.feed(b'{"broken": tru}{"g": 6}') == [{"g": 6}]
-    assert stream.malformed == 3
+    assert stream.malformed == 2
+    stream.feed(b'{"cmdName": "servo_j", "errorCo')  # a reply cut short: dropped when its wait times out
+    stream.reset()
+    assert stream.feed(b'{"h": 7}') == [{"h": 7}] and stream.malformed == 3
+
+
+def test_real_format_frames_parse_split_at_every_byte_offset():
+    """The controller's frames (the public field set: hex errcode, nested extio, len; ~4 kB) arrive
+    split anywhere: every frame is parsed, and its fields typed as the protocol types them."""
+    controller = JakaSimController(command_port=0, state_port=0)
+    try:
+        controller.inject_protective_stop("collision detected", code=0x42)
+        frame = _frame_bytes(controller.state_message())
+    finally:
+        controller.close()
+    assert len(frame) > 3500 and b'"extio": {' in frame and b'"errcode": "0x42"' in frame
+    message = json.loads(frame)
+    assert message["len"] == len(frame)
+    state = jp.ControllerState.parse(message, 0.0, 6)
+    assert state.errcode == 0x42 and state.protective_stop and "collision detected" in state.fault
+    stream = jp.JsonStream()
+    for k in range(1, len(frame)):
+        assert stream.feed(frame[:k]) == [], k
+        assert stream.feed(frame[k:]) == [message], k
+    chunks = [(frame * 100)[i:i + 1448] for i in range(0, 100 * len(frame), 1448)]  # one TCP segment each
+    assert sum(len(stream.feed(c)) for c in chunks) == 100 and stream.malformed == 0
 
 
 def test_client_protocol_round_trip_and_refusals(sim):
@@ -62,8 +91,11 @@ def test_client_protocol_round_trip_and_refusals(sim):
         with pytest.raises(Exception, match="beyond its limits"):
             client.servo_j(np.array(state.joints) + [0, 3.0, 0, 0, 0, 0])
         faulted = client.wait_state(lambda s: s.errcode != 0, 1.0, "the error")  # results arrive on the stream
-        assert faulted.fault.startswith("controller error") and not faulted.servo_mode
+        assert faulted.fault.startswith("controller error") and not client.in_servo_mode()
         client.clear_error()
+        assert client.call(jp.GET_STATE)["enable"] == "robot_enabled"  # states as strings
+        with pytest.raises(Exception, match="unknown command 'drag_mode'"):  # not in the public command list
+            client.call("drag_mode", enable=1)
         sim.state_silenced = True  # a hung controller, the connection still open
         time.sleep(client.timeout_s * 1.5)
         with pytest.raises(RobotConnectionError, match="state stream silent for"):
@@ -124,7 +156,7 @@ def test_skeleton_actions_are_decoded_within_the_velocity_bound_and_time_scaled(
     """The robot's skeleton interface (the env's, ``SkeletonInterface``): a canonical action 4 cm away
     is realised over several control periods, each period's joint targets within speed_fraction of
     the velocity limits over the period, and the arm ends where the action puts the TCP."""
-    with JakaSimController(command_port=0, state_port=0, camera_port=0, camera_fps=5) as controller:
+    with JakaSimController(command_port=0, state_port=0, camera_port=0, camera_fps=5, power_on_s=0.3, enable_s=0.1) as controller:
         ports = controller.ports
         cameras = {n: ZMQCameraConfig(server_address="127.0.0.1", port=ports["camera_port"], camera_name=n, width=640, height=480, fps=5)
                    for n in ("external", "wrist")}
@@ -233,3 +265,79 @@ def test_malformed_and_truncated_replies_never_crash_the_client(sim):
             assert raw.recv(4096).startswith(b"{")
     finally:
         client.close()
+
+
+def test_start_up_waits_for_each_stage_and_names_the_one_that_did_not_complete():
+    """Power-on and enable complete a while after their replies (a real cabinet's seconds): the
+    client waits for each in the stream, enters servo mode only once is_in_servomove says so, and a
+    stage that does not complete in time, or an e-stop, is an error naming that stage."""
+    with JakaSimController(command_port=0, state_port=0, power_on_s=1.0, enable_s=0.5, servo_entry_s=0.2) as controller:
+        client = JakaClient("127.0.0.1", **controller.ports, timeout_s=0.5)
+        client.connect()
+        try:
+            with pytest.raises(Exception, match="not powered on"):  # the rushed start: enable straight after power_on
+                client.call(jp.POWER_ON)
+                client.call(jp.ENABLE)
+            t = time.monotonic()
+            client.power_on_and_enable()
+            assert 1.4 < time.monotonic() - t < 3.0 and client.state().enabled
+            client.call(jp.SERVO_MODE, relFlag=1)
+            with pytest.raises(Exception, match="not in servo mode"):  # servo_j before the mode is entered
+                client.servo_j(client.state().joints)
+            client.servo_mode(False)
+            client.servo_mode(True, settle_s=0.1)
+            client.servo_j(client.state().joints)
+            assert controller.servo_j_count == 1
+            client.disable_and_power_off()
+            client.wait_state(lambda s: not s.powered_on, 1.0, "power off")
+            controller.delays["powered"] = 5.0
+            with pytest.raises(ProtocolError, match="power on did not complete within 0.3 s"):
+                client.power_on_and_enable(power_timeout_s=0.3)
+            controller.set_emergency_stop(True)
+            with pytest.raises(Exception, match="emergency stop"):
+                client.power_on_and_enable(power_timeout_s=0.3)
+        finally:
+            client.close()
+
+
+def test_protective_stop_stops_motion_raises_its_errcode_and_clear_fault_resumes(sim):
+    robot = make_robot(sim, watchdog_timeout_s=5.0, max_joint_step_rad=0.5)
+    robot.connect()
+    try:
+        x0 = joints(robot, robot.get_observation())
+        robot.send_action({**dict(zip(robot.joint_keys, x0 + 0.3)), "jaw.pos": 1.0})
+        wait_until(lambda: sim.arm.moving and np.abs(sim.arm.x - x0).max() > 0.02, what="motion")
+        sim.inject_protective_stop("collision detected")
+        wait_until(lambda: robot.backend.client.state().fault, what="the protective stop on the state stream")
+        with pytest.raises(RobotFault, match=r"protective stop \(errcode 0x1f040019: collision detected\)"):
+            robot.get_observation()
+        held = sim.arm.snapshot()[0]
+        time.sleep(0.1)
+        assert not sim.servo_mode and np.abs(sim.arm.snapshot()[0] - held).max() == 0.0  # motion stopped
+        assert np.abs(held - (x0 + 0.3)).max() > 0.05
+        robot.clear_fault()  # clear_error, then the next action resumes from the measured pose
+        assert sim.errcode == 0 and not sim.protective
+        goal = held + 0.05
+        for _ in range(20):
+            robot.send_action({**dict(zip(robot.joint_keys, goal)), "jaw.pos": 1.0})
+            time.sleep(0.05)
+        wait_until(lambda: np.abs(sim.arm.snapshot()[0] - goal).max() < 1e-6, what="the arm at the goal after recovery")
+    finally:
+        robot.disconnect()
+
+
+def test_drag_teaching_waits_for_the_operators_free_drive():
+    """No command enters drag mode: connect waits for the operator's free-drive button (drag_status in
+    the stream), and says what to do when it never comes."""
+    with JakaSimController(command_port=0, state_port=0, power_on_s=0.1, enable_s=0.1) as controller:
+        with pytest.raises(OperatorTimeout, match="free-drive button"):
+            make_robot(controller, drag_teach=True, drag_wait_s=0.5).connect()
+        controller.free_drive = True  # the operator holds the button
+        robot = make_robot(controller, drag_teach=True, drag_wait_s=5.0)
+        robot.connect()
+        try:
+            first = joints(robot, robot.get_observation())
+            time.sleep(0.3)
+            assert controller.drag and np.abs(joints(robot, robot.get_observation()) - first).max() > 1e-3  # hand-guided
+        finally:
+            robot.disconnect()

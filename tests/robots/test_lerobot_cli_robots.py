@@ -61,7 +61,7 @@ def _robot_summary(log: str) -> dict[str, int]:
 @pytest.mark.slow
 def test_lerobot_record_drag_teach_then_teleop_converter(tmp_path):
     root = tmp_path / "recording"
-    with sim_jaka_process(camera_fps=5) as ports:
+    with sim_jaka_process(5, "--free-drive") as ports:  # the operator holds free drive through the recording
         run_cli(
             "lerobot-record", "--robot.type=jaka_mini2", "--robot.host=127.0.0.1",
             f"--robot.command_port={ports['command_port']}", f"--robot.state_port={ports['state_port']}",

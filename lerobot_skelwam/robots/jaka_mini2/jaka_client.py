@@ -1,6 +1,8 @@
 """Client of JAKA's TCP/IP control protocol: one command connection (port 10001) and a state-stream
 reader thread (port 10000). Malformed or truncated bytes are skipped and counted, never raised;
-a lost connection or a missing reply raises a clear error."""
+a lost connection or a missing reply raises a clear error. Start-up follows the controller: each
+stage (power on, enable, servo mode) is commanded, then awaited in the state stream (or with
+``is_in_servomove``) with its own timeout."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import socket
 import threading
 import time
 
-from ..errors import CommandRefused, ProtocolError, RobotConnectionError
+from ..errors import CommandRefused, ProtocolError, RobotConnectionError, RobotFault
 from ..timing import close_socket
 from . import jaka_protocol as jp
 
@@ -151,6 +153,7 @@ class JakaClient:
         while True:
             left = deadline - time.monotonic()
             if left <= 0:
+                self._cmd_stream.reset()  # nothing else is in flight: a partial object is a lost reply
                 raise ProtocolError(f"no valid reply to {cmd} within {self.timeout_s:.1f} s "
                                     f"({self._cmd_stream.malformed} malformed objects skipped so far)")
             self._cmd.settimeout(left)
@@ -166,13 +169,41 @@ class JakaClient:
                 self._cmd_stream.malformed += 1  # a stray or foreign object: not this command's reply
 
     # ---- the commands (radians in, degrees on the wire) ----------------------------------------
-    def power_on_and_enable(self, timeout_s: float = 5.0) -> None:
-        self.call(jp.POWER_ON)
-        self.call(jp.ENABLE)
-        self.wait_state(lambda s: s.powered_on and s.enabled, timeout_s, "power on and enable")
+    def _await_stage(self, stage: str, done, timeout_s: float, hint: str) -> None:
+        """Wait for ``done(state)`` in the stream; a fault, or ``timeout_s`` without it, raises naming ``stage``."""
+        try:
+            state = self.wait_state(lambda s: done(s) or s.fault is not None, timeout_s, stage)
+        except ProtocolError as err:
+            raise ProtocolError(f"JAKA start-up: {stage} did not complete within {timeout_s:.1f} s; {hint}") from err
+        if not done(state):
+            raise RobotFault(f"JAKA start-up: {stage} stopped by the controller: {state.fault}")
 
-    def servo_mode(self, on: bool) -> None:
+    def power_on_and_enable(self, power_timeout_s: float = 30.0, enable_timeout_s: float = 30.0) -> None:
+        """Power on, wait until the stream reports ``powered_on``; enable, wait until ``enabled``."""
+        if not self.state().powered_on:
+            self.call(jp.POWER_ON)
+            self._await_stage("power on", lambda s: s.powered_on, power_timeout_s,
+                              "check the control cabinet's power and that no emergency stop is engaged")
+        if not self.state().enabled:
+            self.call(jp.ENABLE)
+            self._await_stage("enable", lambda s: s.enabled, enable_timeout_s, "check the drives and the controller's log")
+
+    def in_servo_mode(self) -> bool:
+        return bool(self.call(jp.IN_SERVO_MODE).get(jp.IN_SERVO_FIELD))
+
+    def servo_mode(self, on: bool, timeout_s: float = 2.0, settle_s: float = 0.5) -> None:
+        """Enter (then poll ``is_in_servomove`` until it holds, and pause ``settle_s`` before the first
+        ``servo_j``) or leave servo mode."""
         self.call(jp.SERVO_MODE, relFlag=int(on))
+        if not on:
+            return
+        deadline = time.monotonic() + timeout_s
+        while not self.in_servo_mode():
+            if time.monotonic() > deadline:
+                raise ProtocolError(f"JAKA: servo mode was not entered within {timeout_s:.1f} s of servo_move "
+                                    f"({self.state().fault or 'no fault reported'})")
+            time.sleep(0.02)
+        time.sleep(settle_s)
 
     def servo_j(self, q_rad, step_num: int = 1) -> None:
         self.call(jp.SERVO_J, jointPosition=jp.to_degrees(q_rad), relFlag=0, stepNum=int(step_num))
@@ -186,9 +217,6 @@ class JakaClient:
 
     def set_tool_output(self, index: int, value: int) -> None:
         self.call(jp.SET_OUTPUT, type=jp.TOOL_IO, index=int(index), value=int(value))
-
-    def drag_mode(self, on: bool) -> None:
-        self.call(jp.DRAG_MODE, enable=int(on))
 
     def clear_error(self) -> None:
         self.call(jp.CLEAR_ERROR)

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import logging
 import time
 
 import numpy as np
 
 from ..backend import ArmBackend, ArmState
-from ..errors import RobotFault
+from ..errors import OperatorTimeout, ProtocolError, RobotFault
 from ..servo_arm_robot import ServoArmRobot
 from .config_jaka_mini2 import JakaMini2Config
 from .jaka_client import JakaClient
 from .jaka_protocol import SERVO_CYCLE_S, ControllerState
+
+
+logger = logging.getLogger(__name__)
 
 
 class ToolIOGripper:
@@ -34,6 +38,7 @@ class JakaBackend(ArmBackend):
     cycle_s = SERVO_CYCLE_S
 
     def __init__(self, config: JakaMini2Config, dof: int):
+        self.config = config
         self.client = JakaClient(config.host, config.command_port, config.state_port, dof, config.timeout_s)
         self.gripper = ToolIOGripper(self.client, config.gripper_output, config.gripper_open_value)
 
@@ -44,14 +49,14 @@ class JakaBackend(ArmBackend):
         fault = self.client.state().fault
         if fault:
             raise_fault(fault)
-        self.client.power_on_and_enable()
+        self.client.power_on_and_enable(self.config.power_on_timeout_s, self.config.enable_timeout_s)
 
     def read(self) -> ArmState:
         s = self.client.state()
         return ArmState(np.asarray(s.joints), self.gripper.measured(s), s.fault)
 
     def servo_mode(self, on: bool) -> None:
-        self.client.servo_mode(on)
+        self.client.servo_mode(on, settle_s=self.config.servo_settle_s)
 
     def servo(self, x: np.ndarray) -> None:
         self.client.servo_j(x, step_num=1)
@@ -71,7 +76,22 @@ class JakaBackend(ArmBackend):
         self.gripper.command(jaw)
 
     def drag_mode(self, on: bool) -> None:
-        self.client.drag_mode(on)
+        """Drag teaching is the operator's: no command enters it (the protocol only streams
+        ``drag_status``), so entering waits for the operator to hold free drive."""
+        if not on:
+            logger.info("JAKA mini2: drag teaching over; release the free-drive button")
+            return
+        logger.warning("JAKA mini2: press and hold the free-drive button on the tool flange (drag teaching)")
+        try:
+            state = self.client.wait_state(lambda s: s.drag_status or s.fault is not None, self.config.drag_wait_s,
+                                           "drag_status")
+        except ProtocolError as err:
+            raise OperatorTimeout(
+                f"JAKA mini2: free drive was not engaged within {self.config.drag_wait_s:.0f} s. JAKA's TCP/IP protocol "
+                "has no command that enters drag mode: hold the free-drive button on the tool flange (or enable free "
+                "drive in the JAKA App) while connecting, or raise --robot.drag_wait_s") from err
+        if state.fault:
+            raise_fault(state.fault)
 
     def clear_fault(self) -> None:
         self.client.clear_error()

@@ -1,20 +1,29 @@
 """A simulated JAKA controller: the project's JAKA mini2 model (``SimulatedArm``) behind JAKA's TCP/IP
-protocol on loopback, so the robot, its recording and its deployment run without hardware.
+protocol on loopback, in the real controller's format, so the robot, its recording and its deployment
+run without hardware.
 
-    skelwam-sim-robot jaka_mini2 --command-port 10001 --state-port 10000 --camera-port 5555
+    skelwam-sim-jaka --command-port 10001 --state-port 10000 --camera-port 5555 [--free-drive]
 
-Served: power on/off, enable/disable, servo mode with ``servo_j`` (absolute or relative, stepNum),
-``joint_move``, ``stop_program``, ``get_joint_pos``, ``get_robot_state``, tool digital outputs
-(output 0 drives the parallel jaw: 1 open, 0 closed), ``drag_mode`` (a simulated hand then guides
-the arm) and ``clear_error``. Only one command client at a time (a new one replaces the old, as on
-the real controller); any number of state clients. Faults can be injected for tests.
+Served: power on/off, enable/disable, servo mode (``servo_move``, ``is_in_servomove``) with
+``servo_j`` (absolute or relative, stepNum), ``joint_move``, ``stop_program``, ``get_joint_pos``,
+``get_robot_state`` (string states), tool digital outputs (output 0 drives the parallel jaw: 1 open,
+0 closed) and ``clear_error``; anything else is refused as an unknown command. As on a real
+controller, power-on, enable and servo-mode entry complete a while after their reply (the stream
+then reports them), the state stream carries the full public field set (hex ``errcode``, nested
+``extio``, ``len``; about 5 kB a frame) every ``state_period_s`` (30 ms), and an emergency stop
+drops the power. Drag teaching is the operator's free-drive button (no command enters it):
+``free_drive=True`` is an operator who holds it while the arm is enabled and not servoing, until
+the arm is disabled after teaching; a simulated hand then guides the arm and works the jaw. Only one command client at a time (a new one
+replaces the old); any number of state clients. Faults can be injected for tests.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import socket
 import threading
+import time
 
 import numpy as np
 
@@ -25,6 +34,8 @@ from . import jaka_protocol as jp
 
 JAW_OUTPUT = 0  # tool output driving the jaw in the simulated cell
 DRAG_STROKE_S = 2.0  # the simulated operator's hand-guided stroke (s)
+ERR_PROTECTIVE = 0x1F040019  # errcode the simulation reports with an injected protective stop
+TASK_STATE = {(False, False): 1, (True, False): 2, (True, True): 4}  # task_state: powered off / on / enabled
 
 
 def _listener(host: str, port: int) -> socket.socket:
@@ -36,16 +47,49 @@ def _listener(host: str, port: int) -> socket.socket:
     return sock
 
 
+def _frame_bytes(frame: dict) -> bytes:
+    """A state frame on the wire (JSON with a space after each separator)."""
+    return json.dumps(frame).encode()
+
+
+def _extio() -> dict:
+    """The extension-IO object of a frame (no extension modules set up): nested objects and lists."""
+    return {"status": 0, "setup": [{"type": 0, "name": "none", "comm": {"ip": "0.0.0.0", "port": 502, "slave_id": 1},
+                                     "pinmap": {"din": [0, 0], "dout": [0, 0], "ain": [0, 0], "aout": [0, 0]}}],
+            "pinmap": [[0, 0], [0, 0], [0, 0], [0, 0]], "din": [], "dout": [], "ain": [], "aout": []}
+
+
+def _analog(n: int, lsb: float) -> list[float]:
+    """Analog inputs reading converter noise (a few LSB, V)."""
+    return [lsb * ((7 * i) % 5) for i in range(n)]
+
+
+def _monitor_data(x: np.ndarray, dof: int) -> list:
+    """``monitor_data``: cabinet figures, then per joint current (A), voltage (V), temperature (C),
+    power (W) and a few counters."""
+    load = np.abs(np.sin(x))
+    joints = [[0.4 + 0.3 * float(load[i]), 47.9 + 0.01 * i, 35.2 + float(load[i]), 11.7 * float(load[i]), 0.0137 * (i + 1),
+               1200 + i, 86400 + i, 0.0, 0.0, 0.0, 0.0, 0.0] for i in range(dof)]
+    return [1, 0, 31.25, 58.75, 1.22, joints, [0.0] * 6]
+
+
 class JakaSimController:
-    """Serves the protocol for one simulated JAKA mini2. Ports 0 pick free ports (see ``ports``)."""
+    """Serves the protocol for one simulated JAKA mini2. Ports 0 pick free ports (see ``ports``).
+    ``power_on_s`` / ``enable_s`` / ``servo_entry_s``: how long after its reply power-on, enable and
+    entering servo mode complete; ``free_drive``: the operator holds the free-drive button (one
+    teaching session: until the arm is disabled while hand-guided)."""
 
     def __init__(self, host: str = "127.0.0.1", command_port: int = jp.COMMAND_PORT, state_port: int = jp.STATE_PORT,
-                 camera_port: int | None = None, camera_fps: float = 15.0, state_period_s: float = jp.SERVO_CYCLE_S,
+                 camera_port: int | None = None, camera_fps: float = 15.0, state_period_s: float = jp.STATE_PERIOD_S,
+                 power_on_s: float = 1.0, enable_s: float = 0.5, servo_entry_s: float = 0.1, free_drive: bool = False,
                  robot: str = "jaka_mini2", calibration=None, x0=None):
         self.embodiment = load_embodiment(robot)
         self.arm = SimulatedArm(self.embodiment, jp.SERVO_CYCLE_S, x0)
         self.state_period_s = state_period_s
+        self.delays = {"powered": power_on_s, "enabled": enable_s, "servo_mode": servo_entry_s}
+        self._pending: dict[str, float] = {}  # state -> when its accepted command completes (monotonic s)
         self.powered = self.enabled = self.servo_mode = self.drag = False
+        self.free_drive = free_drive
         self.estop = self.protective = False
         self.state_silenced = False  # fault injection: a hung stream, the connection still open
         self.errcode, self.errmsg = 0, ""
@@ -53,6 +97,7 @@ class JakaSimController:
         self.servo_j_count = 0
         self._corrupt: list[bytes] = []  # replaced bytes for the next replies (fault injection)
         self._stop = threading.Event()
+        self._lock = threading.RLock()  # the controller state, between the command and the servo threads
         self._command_sock = _listener(host, command_port)
         self._state_sock = _listener(host, state_port)
         self._client: socket.socket | None = None
@@ -84,7 +129,8 @@ class JakaSimController:
     def close(self) -> None:
         self._stop.set()
         for t in self._threads:
-            t.join(timeout=2.0)
+            if t.ident is not None:  # started
+                t.join(timeout=2.0)
         self.drop_connections()
         self._command_sock.close()
         self._state_sock.close()
@@ -102,10 +148,20 @@ class JakaSimController:
         """A controller error: motion stops and the state stream reports ``errcode``."""
         self._fault(code, message)
 
+    def inject_protective_stop(self, message: str = "collision detected", code: int = ERR_PROTECTIVE) -> None:
+        """A protective stop (a collision): motion stops; ``clear_error`` recovers."""
+        with self._lock:
+            self.protective = True
+            self._fault(code, message)
+
     def set_emergency_stop(self, engaged: bool = True) -> None:
-        self.estop = engaged
-        if engaged:
-            self._halt()
+        """The e-stop button: motion stops and the drives lose power (power on and enable again after release)."""
+        with self._lock:
+            self.estop = engaged
+            if engaged:
+                self._halt()
+                self.powered = self.enabled = False
+                self._pending.clear()
 
     def corrupt_next_replies(self, *payloads: bytes) -> None:
         """The next replies are sent as these bytes instead (truncated or malformed JSON)."""
@@ -121,21 +177,31 @@ class JakaSimController:
     # ---- controller ---------------------------------------------------------------------------
     def _halt(self) -> None:
         self.servo_mode = False
+        self._pending.pop("servo_mode", None)
         self.arm.hold()
-        self.arm.stop_guide()
 
     def _fault(self, code: int, message: str) -> None:
-        self.errcode, self.errmsg = code, message
-        self._halt()
+        with self._lock:
+            self.errcode, self.errmsg = code, message
+            self._halt()
 
     def _ready(self) -> str | None:
         if self.estop:
             return "emergency stop is engaged"
         if self.errcode:
-            return f"controller error {self.errcode} pending; clear_error first"
+            return f"controller error {self.errcode:#x} pending; clear_error first"
         if not (self.powered and self.enabled):
             return "robot is not powered on and enabled"
         return None
+
+    def _end_teaching(self) -> None:
+        """The arm is disabled during drag teaching: the operator lets go of free drive for good."""
+        if self.drag:
+            self.free_drive = False
+
+    def _later(self, state: str) -> None:
+        """``state`` becomes true once its delay has passed (the command was accepted now)."""
+        self._pending[state] = time.monotonic() + self.delays[state]
 
     def _set_jaw_from_outputs(self) -> None:
         with self.arm.lock:
@@ -154,34 +220,46 @@ class JakaSimController:
         if not isinstance(cmd, str):
             return jp.reply(str(cmd), jp.EXCEPTION, "missing cmdName")
         try:
-            return self._apply(cmd, message)
+            with self._lock:
+                return self._apply(cmd, message)
         except (KeyError, TypeError, ValueError) as err:
             return jp.reply(cmd, jp.EXCEPTION, f"bad {cmd}: {err}")
 
     def _apply(self, cmd: str, m: dict) -> dict:
         if cmd == jp.POWER_ON:
-            self.powered = not self.estop
-            return jp.reply(cmd) if self.powered else jp.reply(cmd, jp.ERROR, "emergency stop is engaged")
+            if self.estop:
+                return jp.reply(cmd, jp.ERROR, "emergency stop is engaged")
+            if not self.powered:
+                self._later("powered")
+            return jp.reply(cmd)
         if cmd == jp.POWER_OFF:
+            self._end_teaching()
             self._halt()
             self.powered = self.enabled = False
+            self._pending.clear()
             return jp.reply(cmd)
         if cmd == jp.ENABLE:
             if not self.powered:
-                return jp.reply(cmd, jp.ERROR, "power on first")
-            self.enabled = True
+                return jp.reply(cmd, jp.ERROR, "robot is not powered on")
+            if not self.enabled:
+                self._later("enabled")
             return jp.reply(cmd)
         if cmd == jp.DISABLE:
+            self._end_teaching()
             self._halt()
             self.enabled = False
+            self._pending.pop("enabled", None)
             return jp.reply(cmd)
         if cmd == jp.CLEAR_ERROR:
             self.errcode, self.errmsg, self.protective = 0, "", False
             return jp.reply(cmd)
-        if cmd in (jp.GET_JOINTS, jp.GET_STATE):
-            x, _ = self.arm.snapshot()
-            return jp.reply(cmd, joint_pos=jp.to_degrees(x), enable=int(self.enabled), power=int(self.powered),
-                            estop=int(self.estop))
+        if cmd == jp.GET_JOINTS:
+            return jp.reply(cmd, joint_pos=jp.to_degrees(self.arm.snapshot()[0]))
+        if cmd == jp.GET_STATE:
+            return jp.reply(cmd, enable="robot_enabled" if self.enabled else "robot_disabled",
+                            power="powered_on" if self.powered else "powered_off")
+        if cmd == jp.IN_SERVO_MODE:
+            return jp.reply(cmd, **{jp.IN_SERVO_FIELD: self.servo_mode})
         if cmd == jp.SET_OUTPUT:
             index, value = int(m["index"]), int(m["value"])
             if int(m.get("type", jp.TOOL_IO)) != jp.TOOL_IO or not 0 <= index < len(self.tool_outputs):
@@ -192,53 +270,83 @@ class JakaSimController:
         if cmd == jp.STOP:
             self._halt()
             return jp.reply(cmd)
+        if cmd not in (jp.SERVO_MODE, jp.SERVO_J, jp.JOINT_MOVE):
+            return jp.reply(cmd, jp.EXCEPTION, f"unknown command {cmd!r}")
         not_ready = self._ready()
         if not_ready:
             return jp.reply(cmd, jp.ERROR, not_ready)
         if cmd == jp.SERVO_MODE:
-            self.servo_mode = bool(int(m["relFlag"]))
-            self.arm.hold()
-            return jp.reply(cmd)
-        if cmd == jp.DRAG_MODE:
-            self.drag = bool(int(m["enable"]))
-            if self.drag:
-                self.servo_mode = False
-                x, _ = self.arm.snapshot()
-                self.arm.start_guide(hand_guide(x, self.arm.lower, self.arm.upper, period_s=2 * DRAG_STROKE_S))
-            else:
-                self.arm.stop_guide()
+            if not int(m["relFlag"]):
+                self._halt()
+            elif self.drag:
+                return jp.reply(cmd, jp.ERROR, "servo mode is refused in drag mode")
+            elif not self.servo_mode:
+                self.arm.hold()
+                self._later("servo_mode")
             return jp.reply(cmd)
         if cmd == jp.SERVO_J:
             if not self.servo_mode:
-                return jp.reply(cmd, jp.ERROR, "not in servo mode (servo_move relFlag 1 first)")
+                return jp.reply(cmd, jp.ERROR, "not in servo mode (servo_move relFlag 1, then is_in_servomove)")
             self.servo_j_count += 1
             refusal = self.arm.servo(self._joint_target(m, bool(int(m.get("relFlag", 0)))), int(m.get("stepNum", 1)))
             if refusal is not None:
                 self._fault(*refusal)
                 return jp.reply(cmd, jp.ERROR, refusal[1])
             return jp.reply(cmd)
-        if cmd == jp.JOINT_MOVE:
-            if self.servo_mode or self.drag:
-                return jp.reply(cmd, jp.ERROR, "joint_move is refused in servo or drag mode")
-            speed = math.radians(float(m.get("speed", 20.0)))
-            refusal = self.arm.move(self._joint_target(m, bool(int(m.get("relFlag", 0)))), speed)
-            return jp.reply(cmd) if refusal is None else jp.reply(cmd, jp.ERROR, refusal[1])
-        return jp.reply(cmd, jp.EXCEPTION, f"unknown command {cmd!r}")
+        if self.servo_mode or self.drag:
+            return jp.reply(cmd, jp.ERROR, "joint_move is refused in servo or drag mode")
+        speed = math.radians(float(m.get("speed", 20.0)))
+        refusal = self.arm.move(self._joint_target(m, bool(int(m.get("relFlag", 0)))), speed)
+        return jp.reply(cmd) if refusal is None else jp.reply(cmd, jp.ERROR, refusal[1])
+
+    def _update_modes(self) -> None:
+        """Complete accepted commands whose delay has passed; the operator's free drive."""
+        now = time.monotonic()
+        for state, at in list(self._pending.items()):
+            if now >= at:
+                setattr(self, state, True)
+                del self._pending[state]
+        drag = self.free_drive and self.enabled and not (self.servo_mode or self.errcode or self.estop)
+        if drag != self.drag:
+            self.drag = drag
+            if drag:
+                x, _ = self.arm.snapshot()
+                self.arm.start_guide(hand_guide(x, self.arm.lower, self.arm.upper, period_s=2 * DRAG_STROKE_S))
+            else:
+                self.arm.stop_guide()
 
     def state_message(self) -> dict:
-        x, _ = self.arm.snapshot()
-        tcp = self.arm.tcp_position() * 1000.0
-        return {
-            "joint_actual_position": jp.to_degrees(x),
-            "actual_position": [*tcp.tolist(), 0.0, 0.0, 0.0],
-            "powered_on": int(self.powered), "enabled": int(self.enabled), "servo_mode": int(self.servo_mode),
-            "drag_status": int(self.drag), "emergency_stop": int(self.estop), "protective_stop": int(self.protective),
-            "errcode": self.errcode, "errmsg": self.errmsg, "tio_dout": list(self.tool_outputs),
-            "cycles": self.arm.cycles,
-        }
+        """One state-stream frame: the public field set (the driver reads the fields ``ControllerState`` parses)."""
+        with self._lock:
+            x, _ = self.arm.snapshot()
+            tcp = self.arm.tcp_position() * 1000.0
+            enabled = self.enabled
+            frame = {
+                "len": 0,
+                "drag_status": self.drag,
+                "extio": _extio(),
+                "errcode": f"{self.errcode:#x}", "errmsg": self.errmsg,
+                "monitor_data": _monitor_data(x, self.embodiment.dof),
+                "torqsensor": [[0, "192.168.2.108", 10000, [0.0] * 6, 0, [0.0] * 6, 0, [0.0] * 6], [0, 0, [0.0] * 6, [0.0] * 6]],
+                "joint_actual_position": jp.to_degrees(x),
+                "actual_position": [*tcp.tolist(), 180.0, 0.0, 0.0],
+                "din": [0] * 144, "dout": [0] * 144, "ain": _analog(66, 0.00122), "aout": _analog(66, 0.00061),
+                "tio_din": [0] * 8, "tio_dout": list(self.tool_outputs), "tio_ain": [0.0],
+                "task_state": TASK_STATE[(self.powered, self.powered and enabled)], "homed": [1] * 9,
+                "task_mode": 1, "interp_state": 0, "enabled": enabled, "paused": False, "rapidrate": 1.0,
+                "current_tool_id": 0, "current_user_id": 0, "on_soft_limit": 0, "emergency_stop": int(self.estop),
+                "drag_near_limit": [0] * self.embodiment.dof, "powered_on": int(self.powered),
+                "protective_stop": int(self.protective), "inpos": not self.arm.moving, "motion_mode": 0,
+                "curr_tcp_trans_vel": 0.0,
+            }
+        frame["len"] = len(_frame_bytes(frame))  # the frame's own byte length (the digits it adds are counted too)
+        frame["len"] = len(_frame_bytes(frame))
+        return frame
 
     # ---- threads ------------------------------------------------------------------------------
     def _servo_cycle(self) -> None:
+        with self._lock:
+            self._update_modes()
         self.arm.step()
         if self.drag:  # the simulated operator closes the jaw in the second half of each guided stroke
             self.tool_outputs[JAW_OUTPUT] = int(self.arm.guide_time % DRAG_STROKE_S < DRAG_STROKE_S / 2)
@@ -290,7 +398,7 @@ class JakaSimController:
     def _send_state(self) -> None:
         if self.state_silenced:
             return
-        payload = jp.encode(self.state_message())
+        payload = _frame_bytes(self.state_message())
         with self._clients_lock:
             alive = []
             for sock in self._state_clients:
@@ -308,7 +416,6 @@ class JakaSimController:
 def main(argv: list[str] | None = None) -> None:
     """``skelwam-sim-jaka``: serve a simulated JAKA mini2 until interrupted; prints its ports as JSON."""
     import argparse
-    import json
     import signal
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -318,6 +425,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--camera-port", type=int, default=None, help="publish the cell's cameras over ZMQ here (0: free port)")
     parser.add_argument("--camera-fps", type=float, default=15.0)
     parser.add_argument("--calibration", default=None, help="cell calibration YAML (default: the robot's)")
+    parser.add_argument("--state-period-ms", type=float, default=1e3 * jp.STATE_PERIOD_S, help="state stream period")
+    parser.add_argument("--power-on-s", type=float, default=1.0, help="how long power-on takes after its reply")
+    parser.add_argument("--free-drive", action="store_true",
+                        help="a simulated operator holds the free-drive button while the arm is enabled and not "
+                             "servoing, until it is disabled after teaching (one drag-teaching session)")
     args = parser.parse_args(argv)
     calibration = None
     if args.calibration:
@@ -325,7 +437,8 @@ def main(argv: list[str] | None = None) -> None:
 
         calibration = load_calibration(args.calibration)
     sim = JakaSimController(args.host, args.command_port, args.state_port, args.camera_port, args.camera_fps,
-                            calibration=calibration)
+                            state_period_s=args.state_period_ms / 1e3, power_on_s=args.power_on_s,
+                            free_drive=args.free_drive, calibration=calibration)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
