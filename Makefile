@@ -6,7 +6,9 @@ VENV ?= .venv
 SHARED ?= ../shared
 PYTHON ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python3.12 /usr/local/bin/python3.12; do \
 	  $$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo $$p; break; }; done)
-APT_PACKAGES := libosmesa6 libgl1 libegl1
+# OSMesa/EGL for headless MuJoCo; ffmpeg brings FFmpeg's shared libraries, which LeRobot's default
+# video decoder (torchcodec) loads (without them it falls back to pyav with a traceback)
+APT_PACKAGES := libosmesa6 libgl1 libegl1 ffmpeg
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 # Headless rendering through OSMesa (software); override with MUJOCO_GL=egl on a GPU machine.
@@ -58,6 +60,7 @@ bench: install
 	$(VENV)/bin/python benchmarks/bench_policy.py
 	$(VENV)/bin/python benchmarks/bench_env.py
 	$(VENV)/bin/python benchmarks/bench_vision.py
+	$(VENV)/bin/python benchmarks/bench_video_decode.py
 	$(VENV)/bin/python benchmarks/bench_convert.py
 	$(VENV)/bin/python benchmarks/bench_hardware.py
 

@@ -98,12 +98,28 @@ def write_preview(path: Path, frames: list[dict], keys: list[str]) -> None:
     cv2.imwrite(str(path), cv2.cvtColor(np.concatenate(rows, 0), cv2.COLOR_RGB2BGR))
 
 
+def quiet_video_encoding() -> None:
+    """Keep the encoders' own chatter off the console while episodes are written: SVT-AV1's banner and
+    per-video notes (``SVT_LOG`` errors only, unless set), FFmpeg's muxer info lines (``[mp4 @ ...]``,
+    libav level errors only) and the datasets library's per-episode ``Map`` bars; the converters'
+    progress bars and every error stay visible."""
+    import os
+
+    import av.logging
+    from datasets.utils.logging import disable_progress_bar
+
+    os.environ.setdefault("SVT_LOG", "1")
+    av.logging.set_libav_level(av.logging.ERROR)
+    disable_progress_bar()
+
+
 class AtomicDatasetWriter:
     """Writes episodes into ``<root>.partial`` and moves it to ``root`` in :meth:`finish`."""
 
     def __init__(self, repo_id: str, root: str | Path, fps: int, features: dict, resume: bool = False):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+        quiet_video_encoding()
         self.repo_id, self.root = repo_id, Path(root)
         self.partial = self.root.with_name(self.root.name + ".partial")
         if self.root.exists():

@@ -153,6 +153,8 @@ def heatmap(rows: list[dict], robots: list[str], tasks: list[str], labels: dict[
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from lerobot_skelwam.envs.cross10_report import NOT_EVALUATED, draw_success_matrix
+
     cells = {(r["robot"], r["task"]): r for r in rows}
     grid = np.full((len(robots), len(tasks)), np.nan)
     for i, robot in enumerate(robots):
@@ -160,14 +162,10 @@ def heatmap(rows: list[dict], robots: list[str], tasks: list[str], labels: dict[
             if (robot, task) in cells:
                 grid[i, j] = cells[robot, task]["success"]
     fig, ax = plt.subplots(figsize=(1.1 * len(tasks) + 3, 0.55 * len(robots) + 1.8))
-    image = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=100, aspect="auto")
-    for (i, robot), (j, task) in ((a, b) for a in enumerate(robots) for b in enumerate(tasks)):
-        r = cells.get((robot, task))
-        text = "-" if r is None else f"{r['successes']}/{r['episodes']}\n x{r['slowdown_mean']:.2f}"
-        ax.text(j, i, text, ha="center", va="center", fontsize=7)
-    ax.set_xticks(range(len(tasks)), [t.removeprefix("cross_") for t in tasks], rotation=35, ha="right")
-    ax.set_yticks(range(len(robots)), [labels[r] for r in robots])
-    ax.set_title("Franka demos replayed open loop: success (k/n) and mean slow-down per cell")
+    texts = [[f"{cells[r, t]['successes']}/{cells[r, t]['episodes']}\n x{cells[r, t]['slowdown_mean']:.2f}"
+              if (r, t) in cells else None for t in tasks] for r in robots]
+    image = draw_success_matrix(ax, grid, [labels[r] for r in robots], [t.removeprefix("cross_") for t in tasks], texts, "RdYlGn")
+    ax.set_title(f"Franka demos replayed open loop: success (k/n) and mean slow-down per cell (grey: {NOT_EVALUATED})")
     fig.colorbar(image, ax=ax, label="success (%)")
     fig.tight_layout()
     fig.savefig(path, dpi=130)

@@ -67,6 +67,14 @@ def steps_done(line: str) -> int | None:
     return int(match.group(1)) if match else None
 
 
+def default_num_workers(train_jobs: int = 1) -> int:
+    """Data-loader workers per ``lerobot-train`` run: the cores this process may use, shared by
+    ``train_jobs`` runs, less one for the training process itself; at most 4 (LeRobot's default).
+    1 on a 2-core machine, 0 on one core (loading in the training process)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return max(0, min(4, cores // max(train_jobs, 1) - 1))
+
+
 @dataclass
 class PipelineConfig:
     """Sizes of one run (the defaults are the embedded ``make demo`` run, sized for 2 CPU cores)."""
@@ -80,7 +88,8 @@ class PipelineConfig:
     steps_a: int = 800
     steps_b: int = 800
     batch_size: int = 4
-    num_workers: int = 4  # lerobot-train's data-loader workers (its default; 0 loads in the training process)
+    # lerobot-train's data-loader workers; None: sized to the machine (``default_num_workers``)
+    num_workers: int | None = None
     robots: str = DEFAULT_ROBOTS  # registry names, or "all" (source + ten targets)
     trials: int = 2  # paired trials per (robot, task)
     episode_length: int = 150  # control steps per episode; 0: LIBERO's per-suite length
@@ -102,6 +111,10 @@ class PipelineConfig:
                              "initial state k")
         if self.demos < 1:
             raise ValueError(f"demos must be at least 1, got {self.demos}")
+        if self.num_workers is None:
+            self.num_workers = default_num_workers(self.train_jobs)
+        elif self.num_workers < 0:
+            raise ValueError(f"num_workers must be at least 0, got {self.num_workers}")
 
     def robot_list(self) -> list[str]:
         if self.robots == "all":
@@ -345,7 +358,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--steps-a", type=int, default=d.steps_a)
     p.add_argument("--steps-b", type=int, default=d.steps_b)
     p.add_argument("--batch-size", type=int, default=d.batch_size)
-    p.add_argument("--num-workers", type=int, default=d.num_workers, help="lerobot-train's data-loader workers")
+    p.add_argument("--num-workers", type=int, default=None,
+                   help="lerobot-train's data-loader workers (default: the cores per training job less one, at most 4; "
+                        f"{d.num_workers} here)")
     p.add_argument("--robots", default=d.robots, help="evaluated arms, comma-separated, or 'all'")
     p.add_argument("--trials", type=int, default=d.trials, help="paired trials per (robot, task)")
     p.add_argument("--episode-length", type=int, default=d.episode_length, help="0: LIBERO's per-suite length")

@@ -116,6 +116,21 @@ def test_pipeline_config_rejects_more_demos_than_initial_states(tmp_path):
         PipelineConfig(output_dir=tmp_path, demos=0)
 
 
+def test_data_loader_workers_are_sized_to_the_cores(tmp_path, monkeypatch):
+    """lerobot-train gets the cores per training job less one (at most 4): 1 on a 2-core machine, where
+    LeRobot's default of 4 oversubscribes the CPU."""
+    import os
+
+    from lerobot_skelwam.pipeline import PipelineConfig
+
+    for cores, jobs, workers in ((2, 1, 1), (1, 1, 0), (16, 1, 4), (16, 2, 4), (4, 2, 1)):
+        monkeypatch.setattr(os, "sched_getaffinity", lambda _pid, n=cores: set(range(n)))
+        assert PipelineConfig(output_dir=tmp_path, train_jobs=jobs).num_workers == workers, (cores, jobs)
+    assert PipelineConfig(output_dir=tmp_path, num_workers=0).num_workers == 0
+    with pytest.raises(ValueError, match="num_workers must be at least 0"):
+        PipelineConfig(output_dir=tmp_path, num_workers=-1)
+
+
 def test_training_progress_is_read_from_lerobot_trains_bar_and_log_lines():
     assert steps_done("Training:  62%|██████▏   | 1850/3000 [17:19<12:29,  1.53step/s]INFO 2026-12-15 06:12:20 ot_train.py:641 "
                       "step:2K smpl:7K ep:55 epch:1.08 loss:0.218") == 1850

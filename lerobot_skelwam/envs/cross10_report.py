@@ -126,6 +126,54 @@ def report_markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+NOT_EVALUATED = "not evaluated"
+
+
+def draw_success_matrix(ax, grid, row_labels: list[str], col_labels: list[str], texts=None, cmap: str = "viridis"):
+    """Success (%) per cell on ``ax``; NaN cells were not evaluated: grey and labelled so (never drawn
+    as 0). ``texts[i][j]`` is written on evaluated cells (default: the rate). Returns the image."""
+    import matplotlib
+    import numpy as np
+
+    grid = np.asarray(grid, dtype=float)
+    image = ax.imshow(np.ma.masked_invalid(grid), cmap=matplotlib.colormaps[cmap].with_extremes(bad="#d0d0d0"),
+                      vmin=0, vmax=100, aspect="auto")
+    for i, j in np.ndindex(grid.shape):
+        if np.isnan(grid[i, j]):
+            ax.text(j, i, NOT_EVALUATED.replace(" ", "\n"), ha="center", va="center", fontsize=6, color="#555555")
+        else:
+            ax.text(j, i, f"{grid[i, j]:.0f}" if texts is None else texts[i][j], ha="center", va="center", fontsize=7)
+    ax.set_xticks(range(len(col_labels)), col_labels, rotation=35, ha="right")
+    ax.set_yticks(range(len(row_labels)), row_labels)
+    return image
+
+
+def suites_figure(report: dict):
+    """Per-suite success pooled over targets, one bar group per method with its 95% Wilson interval;
+    a suite a method was not evaluated on is written "not evaluated" in its slot, not drawn as 0."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    suites = list(SUITE_GROUPS)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    width = 0.8 / max(len(report), 1)
+    for i, (method, m) in enumerate(report.items()):
+        x = np.arange(len(suites)) + i * width
+        done = [k for k, g in enumerate(suites) if g in m["suites"]]
+        rates = [m["suites"][suites[k]]["success"] for k in done]
+        low = [r - m["suites"][suites[k]]["wilson95"][0] for r, k in zip(rates, done)]
+        high = [m["suites"][suites[k]]["wilson95"][1] - r for r, k in zip(rates, done)]
+        ax.bar(x[done], rates, width, yerr=[low, high], capsize=3, label=method)
+        for k in set(range(len(suites))) - set(done):
+            ax.text(x[k], 2, NOT_EVALUATED, rotation=90, ha="center", va="bottom", fontsize=8, color="#555555")
+    ax.set_xticks(np.arange(len(suites)) + width * (len(report) - 1) / 2, suites)
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 100)
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
 def write_report(results_path: str | Path, output_dir: str | Path) -> dict:
     """Write ``report.json``, ``report.md``, ``suites.png`` and ``heatmap_<method>.png`` into ``output_dir``."""
     import matplotlib
@@ -139,19 +187,7 @@ def write_report(results_path: str | Path, output_dir: str | Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     (out / "report.json").write_text(json.dumps(report, indent=2))
     (out / "report.md").write_text(report_markdown(report))
-    suites = list(SUITE_GROUPS)
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    width = 0.8 / max(len(report), 1)
-    for i, (method, m) in enumerate(report.items()):
-        rates = [m["suites"].get(g, {}).get("success") or 0.0 for g in suites]
-        lo = [r - (m["suites"][g]["wilson95"][0] if g in m["suites"] else 0.0) for r, g in zip(rates, suites)]
-        hi = [(m["suites"][g]["wilson95"][1] if g in m["suites"] else 0.0) - r for r, g in zip(rates, suites)]
-        ax.bar(np.arange(len(suites)) + i * width, rates, width, yerr=[lo, hi], capsize=3, label=method)
-    ax.set_xticks(np.arange(len(suites)) + width * (len(report) - 1) / 2, suites)
-    ax.set_ylabel("success (%)")
-    ax.set_ylim(0, 100)
-    ax.legend()
-    fig.tight_layout()
+    fig = suites_figure(report)
     fig.savefig(out / "suites.png", dpi=120)
     plt.close(fig)
     robots, tasks = target_embodiment_names(), [t.key for t in all_tasks()]
@@ -161,12 +197,10 @@ def write_report(results_path: str | Path, output_dir: str | Path) -> dict:
             r, t = key.split("|")
             if r in robots:
                 grid[robots.index(r), tasks.index(t)] = v
-        fig, ax = plt.subplots(figsize=(9, 5))
-        im = ax.imshow(grid, vmin=0, vmax=100, cmap="viridis")
-        ax.set_xticks(range(len(tasks)), tasks, rotation=60, ha="right")
-        ax.set_yticks(range(len(robots)), robots)
-        fig.colorbar(im, label="success (%)")
-        ax.set_title(method)
+        fig, ax = plt.subplots(figsize=(10, 5.5))
+        image = draw_success_matrix(ax, grid, robots, [t.removeprefix("cross_") for t in tasks])
+        fig.colorbar(image, ax=ax, label="success (%)")
+        ax.set_title(f"{method}: zero-shot success per target and task (grey: {NOT_EVALUATED})")
         fig.tight_layout()
         fig.savefig(out / f"heatmap_{method}.png", dpi=120)
         plt.close(fig)

@@ -119,6 +119,7 @@ def test_lerobot_train_accepts_the_canonical_dataset(converted, tmp_path, monkey
     ]
     run = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "HF_HUB_OFFLINE": "1"}, timeout=900)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-5000:]
+    assert "Falling back to 'pyav'" not in run.stdout + run.stderr  # LeRobot's torchcodec decoder loads (FFmpeg's libraries)
     checkpoint = tmp_path / "train" / "checkpoints" / "last" / "pretrained_model"
     assert (checkpoint / "model.safetensors").is_file()
     # the checkpoint carries its images' render profile, and LIBERO-Cross10 refuses to evaluate it with another
@@ -128,6 +129,49 @@ def test_lerobot_train_accepts_the_canonical_dataset(converted, tmp_path, monkey
     monkeypatch.setattr(sys, "argv", ["lerobot-eval", f"--policy.path={checkpoint}", "--env.render_profile=libero"])
     with pytest.raises(RenderProfileMismatchError, match="--env.render_profile=fast"):
         LiberoCross10EnvConfig(robot="panda", task=TASK, render_profile="libero").create_envs(1)
+
+
+def test_lerobot_decodes_the_dataset_with_torchcodec_as_pyav_does(converted):
+    """LeRobot's default decoder, torchcodec, loads (FFmpeg's shared libraries are installed) and
+    gives the frames pyav gives."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+    from lerobot.datasets.video_utils import decode_video_frames
+    from lerobot.utils.import_utils import get_safe_default_video_backend
+
+    _, folders = converted
+    assert get_safe_default_video_backend() == "torchcodec"
+    meta = LeRobotDatasetMetadata("local/skelwam_libero", root=folders["canonical"])
+    video = folders["canonical"] / meta.get_video_file_path(0, CANONICAL_EXTERNAL_VIEW)
+    stamps = [0.0, 0.5, 1.0]
+    frames = {b: decode_video_frames(video, stamps, 1e-4, backend=b) for b in ("torchcodec", "pyav")}
+    assert frames["torchcodec"].shape == (3, 3, SIZE, SIZE)
+    assert float((frames["torchcodec"] - frames["pyav"]).abs().max()) <= 1 / 255 + 1e-6
+
+
+def test_lerobot_dataset_viz_saves_an_episode_recording(converted, tmp_path):
+    """LeRobot's dataset viewer (rerun, lerobot[viz]) on a converted dataset, offline: the .rrd holds
+    every frame of the episode for both views, the state and the action."""
+    import warnings
+    from collections import Counter
+
+    import rerun.recording
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+    _, folders = converted
+    cmd = [str(Path(sys.executable).with_name("lerobot-dataset-viz")), "--repo-id=local/skelwam_libero",
+           f"--root={folders['canonical']}", "--episode-index=1", "--save=1", f"--output-dir={tmp_path}", "--num-workers=0"]
+    run = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "HF_HUB_OFFLINE": "1"}, timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-5000:]
+    (rrd,) = tmp_path.glob("*.rrd")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        recording = rerun.recording.load_recording(rrd)
+    rows = Counter()
+    for chunk in recording.chunks():
+        if not chunk.is_static:
+            rows[chunk.entity_path] += chunk.num_rows
+    length = LeRobotDatasetMetadata("local/skelwam_libero", root=folders["canonical"]).episodes["length"][1]
+    assert rows == {f"/{CANONICAL_EXTERNAL_VIEW}": length, "/observation.images.wrist": length, "/state": length, "/action": length}
 
 
 def test_dataset_frame_0_is_the_envs_reset_of_its_paired_trial_in_the_same_render_profile(converted):

@@ -74,12 +74,16 @@ def recording(tmp_path_factory):
     return dict(root=tmp / "recording", calibration=calibration_file, background=background, truth=truth, tmp=tmp)
 
 
-def test_teleop_recording_converts_to_canonical_states_and_robot_free_views(recording):
+def test_teleop_recording_converts_to_canonical_states_and_robot_free_views(recording, capfd):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     out = recording["tmp"] / "canonical"
+    capfd.readouterr()
     convert("local/jaka_teleop", recording["root"], ROBOT, out, calibration=recording["calibration"],
             background=recording["background"], image_size=SIZE, val_fraction=0.5, progress=False)
+    console = capfd.readouterr()
+    # the video encoders' own lines stay off the console (SVT-AV1's banner, FFmpeg's muxer notes)
+    assert not [ln for ln in (console.out + console.err).splitlines() if ln.startswith(("Svt[", "[mp4 @"))]
     ds = LeRobotDataset("local/jaka_teleop_canonical", root=out)
     recorded = LeRobotDataset("local/jaka_teleop", root=recording["root"])
     assert ds.num_episodes == 2 and len(ds) == 2 * FRAMES and ds.meta.info["splits"] == {"train": "0:1", "validation": "1:2"}

@@ -62,3 +62,27 @@ def test_malformed_results_name_the_line(tmp_path):
     path.write_text('{"method": "m", "robot": "ur5e"}\n')
     with pytest.raises(ValueError, match="bad.jsonl:1"):
         read_results(path)
+
+
+def test_suites_and_cells_not_evaluated_are_marked_so_never_drawn_as_zero(tmp_path):
+    """One suite evaluated (at 0% success): its bar is drawn at 0, the other three suites say "not
+    evaluated", and so does every target x task cell of the heatmap that has no episode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lerobot_skelwam.envs.cross10_report import NOT_EVALUATED, draw_success_matrix, suites_figure
+
+    records = [{"method": "skelwam", "robot": "ur5e", "task": "cross_object_2", "trial": j, "success": False} for j in range(4)]
+    report = build_report(read_results(_write(tmp_path, records)))
+    ax = suites_figure(report).axes[0]
+    bars = [p for p in ax.patches if p.get_height() is not None]
+    assert len(bars) == 1 and bars[0].get_height() == 0.0  # the evaluated suite, at its measured 0%
+    marked = sorted(round(t.get_position()[0]) for t in ax.texts if t.get_text() == NOT_EVALUATED)
+    assert marked == [0, 2, 3]  # cross_spatial, cross_goal, cross_long; cross_object (1) was evaluated
+    fig, ax = plt.subplots()
+    draw_success_matrix(ax, [[0.0, float("nan")], [float("nan"), 50.0]], ["a", "b"], ["x", "y"])
+    labels = {tuple(round(v) for v in t.get_position()): t.get_text() for t in ax.texts}
+    assert labels == {(0, 0): "0", (1, 0): "not\nevaluated", (0, 1): "not\nevaluated", (1, 1): "50"}
+    plt.close("all")
