@@ -2,10 +2,9 @@
 
 - features: the canonical views (video), ``observation.state`` (25-D canonical state z) and
   ``action`` (the next state: SkelWAM reads 32 future states through its delta indices);
-- writing goes to ``<root>.partial`` (with ``progress.json`` listing the finished source
-  episodes) and is moved to ``<root>`` only when every episode is in: an interrupted conversion
-  leaves no dataset (``suspend_on_interrupt`` closes the partial one's files on an error, Ctrl-C or
-  SIGTERM), ``resume=True`` continues it;
+- writing goes to ``<root>.partial``, one finished one-episode dataset per source episode, joined
+  and moved to ``<root>`` only when every episode is in: an interrupted conversion, even one killed
+  by SIGKILL, leaves no dataset and loses no finished episode; ``resume=True`` continues it;
 - splits: training episodes first, validation episodes last (``meta/info.json`` ``splits``);
 - the dataset card (``README.md``) names the source robot, the converter version, the skeleton
   definition and the normalisation, ``preview.png`` shows the first episode's views; ``push``
@@ -26,14 +25,16 @@ import cv2
 import numpy as np
 
 from lerobot_skelwam.dataset_metadata import write_dataset_metadata
+from lerobot_skelwam.exceptions import SkelWAMError
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW
 from lerobot_skelwam.skeleton.canonical_state import STATE_DIM, STATE_NAMES
 
 CONVERTER_VERSION = "0.1.0"
-PROGRESS_FILE = "progress.json"
+EPISODES_DIR = "episodes"  # <root>.partial/episodes/<n>: one finished one-episode dataset each
+SOURCE_FILE = "source.json"  # in each: the key of the source episode it holds
 
 
-class ConversionError(ValueError):
+class ConversionError(SkelWAMError, ValueError):
     """Input a converter cannot turn into a dataset (the message says what is wrong)."""
 
 
@@ -63,6 +64,8 @@ def validation_order(keys_by_group: dict[str, list[str]], fraction: float) -> tu
     """All keys, training first then validation, and the number of training keys. Validation takes
     the last ceil(``fraction`` x n) keys of each group of n >= 2 (at most n - 1): the episodes
     ``lerobot-train --dataset.eval_split=fraction`` holds out of each task."""
+    if not 0 <= fraction < 1:
+        raise ConversionError(f"the validation fraction must be in [0, 1), got {fraction}")
     train, val = [], []
     for keys in keys_by_group.values():
         n_val = 0 if fraction <= 0 or len(keys) < 2 else min(len(keys) - 1, math.ceil(fraction * len(keys)))
@@ -114,69 +117,85 @@ def quiet_video_encoding() -> None:
 
 
 class AtomicDatasetWriter:
-    """Writes episodes into ``<root>.partial`` and moves it to ``root`` in :meth:`finish`."""
+    """Writes episodes into ``<root>.partial`` and moves the dataset to ``root`` in :meth:`finish`.
+
+    Each episode is a one-episode LeRobotDataset of its own, written in a temporary folder, finalised
+    and only then renamed to ``<root>.partial/episodes/<n>`` (with its source key in ``source.json``):
+    a conversion killed at any moment, even by SIGKILL (the OOM killer), leaves whole episodes and at
+    most one unfinished temporary folder, which ``resume=True`` drops before it continues. ``finish``
+    joins the episodes with LeRobot's ``aggregate_datasets``."""
 
     def __init__(self, repo_id: str, root: str | Path, fps: int, features: dict, resume: bool = False):
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
         quiet_video_encoding()
-        self.repo_id, self.root = repo_id, Path(root)
+        self.repo_id, self.root, self.fps, self.features = repo_id, Path(root), fps, features
         self.partial = self.root.with_name(self.root.name + ".partial")
         if self.root.exists():
             raise ConversionError(f"{self.root} already exists; remove it or choose another --output-dir")
-        progress = self.partial / PROGRESS_FILE
-        if resume and progress.is_file():
-            self.done: list[str] = json.loads(progress.read_text())["episodes"]
-            self.dataset = LeRobotDataset.resume(repo_id, root=self.partial)
-        else:
-            if self.partial.exists():
-                shutil.rmtree(self.partial)  # an interrupted run without --resume starts over
-            self.done = []
-            self.dataset = LeRobotDataset.create(repo_id, fps=fps, features=features, root=self.partial, use_videos=True)
-            progress.write_text(json.dumps({"episodes": []}))
+        try:
+            self.root.parent.mkdir(parents=True, exist_ok=True)
+            probe = self.root.parent / f".{self.root.name}.write-test"
+            probe.touch()
+            probe.unlink()
+        except OSError as err:
+            raise ConversionError(f"cannot write into {self.root.parent} ({err.strerror}); choose a writable --output-dir") from err
+        if not resume and self.partial.exists():
+            shutil.rmtree(self.partial)  # an interrupted run without --resume starts over
+        self.episodes = self.partial / EPISODES_DIR
+        for unfinished in self.episodes.glob(".tmp-*"):  # an episode a kill cut short
+            shutil.rmtree(unfinished)
+        self.episodes.mkdir(parents=True, exist_ok=True)
+        finished = sorted(p for p in self.episodes.iterdir() if (p / SOURCE_FILE).is_file())
+        self.done: list[str] = [json.loads((p / SOURCE_FILE).read_text())["key"] for p in finished]
 
     def add_episode(self, key: str, frames: list[dict]) -> None:
         """Append one episode (frame dicts with every feature and ``task``), recorded under ``key``;
         the first one also gives ``preview.png`` (its camera features at the start, middle and end)."""
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
         if not self.done:
-            write_preview(self.partial / "preview.png", frames, [k for k, f in self.dataset.features.items() if f["dtype"] == "video"])
+            write_preview(self.partial / "preview.png", frames, [k for k, f in self.features.items() if f["dtype"] == "video"])
+        name = f"{len(self.done):06d}"
+        tmp = self.episodes / f".tmp-{name}"
+        shutil.rmtree(tmp, ignore_errors=True)
         _StopSignals.writing = True
         try:
+            dataset = LeRobotDataset.create(f"{self.repo_id}_episode_{name}", fps=self.fps, features=self.features, root=tmp,
+                                            use_videos=True)
             for frame in frames:
-                self.dataset.add_frame(frame)
-            self.dataset.save_episode()
+                dataset.add_frame(frame)
+            dataset.save_episode()
+            dataset.finalize()
+            (tmp / SOURCE_FILE).write_text(json.dumps({"key": key}))
+            tmp.rename(self.episodes / name)  # whole, or not there
             self.done.append(key)
-            (self.partial / PROGRESS_FILE).write_text(json.dumps({"episodes": self.done}))
         finally:
             _StopSignals.writing = False
         _StopSignals.raise_pending()
 
-    def suspend(self) -> None:
-        """Close the partial dataset's files cleanly (after an error or an interrupt) so that
-        ``resume=True`` can continue it."""
-        self.dataset.finalize()
-
     def finish(self, n_train: int, card_text: str, tags: list[str], metadata: dict | None = None) -> Path:
-        """Finalise, record the splits in ``meta/info.json``, ``metadata`` (e.g. the render profile) in
-        ``meta/skelwam.json`` and the card, and move the dataset to ``root``."""
+        """Join the episodes, record the splits in ``meta/info.json``, ``metadata`` (e.g. the render
+        profile) in ``meta/skelwam.json`` and the card, and move the dataset to ``root``."""
+        from lerobot.datasets.aggregate import aggregate_datasets
         from lerobot.datasets.utils import create_lerobot_dataset_card
 
-        self.dataset.finalize()
-        info_path = self.partial / "meta" / "info.json"
+        parts = sorted(p for p in self.episodes.iterdir() if (p / SOURCE_FILE).is_file())
+        joined = self.partial / "dataset"
+        shutil.rmtree(joined, ignore_errors=True)  # a join a kill cut short
+        aggregate_datasets([f"{self.repo_id}_episode_{p.name}" for p in parts], self.repo_id, roots=parts, aggr_root=joined)
+        info_path = joined / "meta" / "info.json"
         info = json.loads(info_path.read_text())
         total = info["total_episodes"]
         info["splits"] = {"train": f"0:{n_train}"} | ({"validation": f"{n_train}:{total}"} if n_train < total else {})
         info_path.write_text(json.dumps(info, indent=4))
         if metadata:
-            write_dataset_metadata(self.partial, metadata)
+            write_dataset_metadata(joined, metadata)
         card = create_lerobot_dataset_card(tags=tags, dataset_info=None, license="apache-2.0", repo_id=self.repo_id,
                                            dataset_description=card_text)
-        card.save(str(self.partial / "README.md"))
-        (self.partial / PROGRESS_FILE).unlink()
-        images = self.partial / "images"  # LeRobot's frame buffer, empty once the videos are encoded
-        if images.is_dir() and not any(p.is_file() for p in images.rglob("*")):
-            shutil.rmtree(images)
-        self.partial.rename(self.root)
+        card.save(str(joined / "README.md"))
+        if (self.partial / "preview.png").is_file():
+            (self.partial / "preview.png").rename(joined / "preview.png")
+        joined.rename(self.root)
+        shutil.rmtree(self.partial)
         return self.root
 
 
@@ -202,19 +221,15 @@ class _StopSignals:
 
 
 @contextmanager
-def suspend_on_interrupt(*writers: AtomicDatasetWriter):
-    """The writing of a conversion: an error, Ctrl-C or SIGTERM (``kill``, a job scheduler's stop)
-    inside the block suspends every writer's partial dataset cleanly, so ``resume=True`` continues
-    it; a signal never cuts an episode's write in two (see ``_StopSignals``). Main thread only."""
+def suspend_on_interrupt():
+    """The writing of a conversion: Ctrl-C or SIGTERM (``kill``, a job scheduler's stop) inside the
+    block never cuts an episode's write in two (see ``_StopSignals``): it stops the conversion after
+    the episode being written, and ``resume=True`` continues it. Main thread only."""
     stops = (signal.SIGINT, signal.SIGTERM)
     previous = {s: signal.signal(s, _StopSignals.handle) for s in stops} \
         if threading.current_thread() is threading.main_thread() else {}
     try:
         yield
-    except BaseException:
-        for writer in writers:
-            writer.suspend()
-        raise
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler if handler is not None else signal.SIG_DFL)

@@ -33,10 +33,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT
+from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT, load_embodiment
 from lerobot_skelwam.envs.cross10_tasks import Cross10Task, all_tasks, task_files
 from lerobot_skelwam.envs.libero_conventions import held_jaw
 from lerobot_skelwam.envs.libero_cross10 import AGENT_VIEW, WRIST_VIEW, LiberoCross10Env, libero_policy_image
+from lerobot_skelwam.exceptions import SkelWAMError
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW, NATIVE_EXTERNAL_VIEW, NATIVE_WRIST_VIEW
 from lerobot_skelwam.dataset_metadata import PAIRED_TRIALS_KEY, RENDER_PROFILE_KEY
 from lerobot_skelwam.vision.render_profile import DEFAULT_RENDER_PROFILE, RENDER_PROFILES, render_profile
@@ -59,6 +60,8 @@ LIBERO_FPS = 20  # LIBERO's control rate: every recorded step is a frame
 NATIVE_STATE_NAMES = ["x", "y", "z", "axis_angle_x", "axis_angle_y", "axis_angle_z", "finger_left", "finger_right"]
 NATIVE_ACTION_NAMES = ["dx", "dy", "dz", "droll", "dpitch", "dyaw", "gripper"]
 TAGS = ["skelwam", "canonical-skeleton", "libero", "franka"]
+LIMIT_TOLERANCE_RAD = 0.02  # recorded joints may overshoot the model's limits this much (MuJoCo's soft limits)
+STATE_TOLERANCE_RAD = 1e-3  # joint_states against the joints in the same step's MuJoCo state
 
 
 @dataclass(frozen=True)
@@ -89,17 +92,42 @@ def native_features(image_size: int) -> dict:
     }
 
 
+def check_values(where: str, demo, n_state: int) -> None:
+    """Refuse a demo whose values cannot be right, naming ``where`` (file:demo) and the first bad step:
+    non-finite values, a state width other than the task scene's, the Panda's joints beyond their
+    limits or other than the joints in its MuJoCo states."""
+    joints = demo.obs["joint_states"]
+    if joints.shape[1] != 7:
+        raise ConversionError(f"{where}: joint_states has {joints.shape[1]} columns, the Panda 7")
+    if demo.states.shape[1] != n_state:
+        raise ConversionError(f"{where}: states have {demo.states.shape[1]} values per step, this task's scene {n_state}")
+    for field, values in (("actions", demo.actions), ("states", demo.states), ("obs/joint_states", joints)):
+        bad = np.argwhere(~np.isfinite(values))
+        if bad.size:
+            raise ConversionError(f"{where}: {field} is not finite at step {bad[0][0]} (column {bad[0][1]}: {values[tuple(bad[0])]})")
+    lower, upper = (v.numpy() for v in load_embodiment(SOURCE_EMBODIMENT).position_limits.unbind(-1))
+    out = np.argwhere((joints < lower - LIMIT_TOLERANCE_RAD) | (joints > upper + LIMIT_TOLERANCE_RAD))
+    if out.size:
+        t, j = out[0]
+        raise ConversionError(f"{where}: step {t}: joint {j + 1} at {joints[t, j]:.3f} rad is beyond the Panda's limits "
+                              f"[{lower[j]:.3f}, {upper[j]:.3f}]")
+    gap = np.abs(demo.states[:, 1:8] - joints)  # MuJoCo's flattened state: time, then qpos (the Panda's joints first)
+    t = int(np.argmax(gap.max(1)))
+    if gap[t].max() > STATE_TOLERANCE_RAD:
+        raise ConversionError(f"{where}: step {t}: joint_states differ from the Panda's joints in states by {gap[t].max():.4f} rad")
+
+
 def collect(paths: list[Path]) -> list[SourceDemo]:
-    """Every demo of every file, checked (layout, lengths, task) before anything is converted."""
+    """Every demo of every file, checked (layout, lengths, task, values) before anything is converted."""
     demos = []
     for path in paths:
         try:
             info = open_demo_file(path)
             task = task_for_language(info.language, path)
+            n_state = np.asarray(task_files(task).init_states).shape[1]  # LIBERO's init states are the scene's flat states
             for name in info.demos:
                 demo = read_demo(path, name)
-                if demo.obs["joint_states"].shape[1] != 7:
-                    raise ConversionError(f"{path}:{name}: joint_states has {demo.obs['joint_states'].shape[1]} columns, the Panda 7")
+                check_values(f"{path}:{name}", demo, n_state)
                 # a sampled scene has no init state (None): its demo is replayed from its own states
                 trial = {"init_state_index": demo.init_state_index, "scene_seed": demo.scene_seed}
                 demos.append(SourceDemo(f"{path.name}:{name}", path, name, task, trial))
@@ -128,9 +156,6 @@ def replay(env: LiberoCross10Env, source: SourceDemo) -> tuple[list[dict], list[
     demo = read_demo(source.path, source.name)
     env.trial = demo.init_state_index or 0
     env.reset(seed=demo.scene_seed)  # the fixture layout the demo was recorded in
-    n_state = 1 + env.sim.model._model.nq + env.sim.model._model.nv
-    if demo.states.shape[1] != n_state:
-        raise ConversionError(f"{source.key}: states have {demo.states.shape[1]} values, this task's scene {n_state}")
     jaw = jaw_commands(demo.actions)
     joints = torch.as_tensor(demo.obs["joint_states"], dtype=torch.float64)
     z = env.embodiment.canonical_state(joints, torch.as_tensor(jaw), env.task_frame, env.T_world_base).numpy().astype(np.float32)
@@ -169,7 +194,7 @@ def convert(paths: list[Path], output_dir: Path, repo_id: str = "local/skelwam_l
     }
     envs: dict[str, LiberoCross10Env] = {}
     try:
-        with suspend_on_interrupt(*writers.values()):
+        with suspend_on_interrupt():
             todo = [k for k in order if any(k not in w.done for w in writers.values())]
             for key in tqdm(todo, desc="converting LIBERO demos", unit="demo", disable=not progress):
                 task = sources[key].task
@@ -221,7 +246,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         out = convert(args.demos, args.output_dir, args.repo_id, args.image_size, args.val_fraction, args.resume,
                       native_views=args.native_views, profile=args.render_profile)
-    except ConversionError as err:
+    except SkelWAMError as err:
         parser.exit(2, f"skelwam-convert-libero: {err}\n")
     if args.push_to_hub:
         text = card_texts(args.render_profile)

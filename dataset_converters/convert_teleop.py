@@ -24,6 +24,7 @@ import torch
 from tqdm import tqdm
 
 from lerobot_skelwam.embodiments import load_embodiment
+from lerobot_skelwam.exceptions import SkelWAMError
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW
 from lerobot_skelwam.vision import PhysicalViews, load_calibration
 from lerobot_skelwam.vision.calibration import CalibrationError
@@ -74,6 +75,9 @@ def convert(repo_id: str, root: Path, robot: str, output_dir: Path, out_repo_id:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     embodiment = load_embodiment(robot)
+    if not (Path(root) / "meta" / "info.json").is_file():
+        raise ConversionError(f"no LeRobot recording at {root} (no meta/info.json): --root is the folder lerobot-record "
+                              "wrote (its --dataset.root); the converter reads no Hub dataset")
     try:
         cell = load_calibration(calibration or robot)
     except CalibrationError as err:
@@ -93,7 +97,7 @@ def convert(repo_id: str, root: Path, robot: str, output_dir: Path, out_repo_id:
     episodes = {str(i): (int(e["dataset_from_index"]), int(e["dataset_to_index"])) for i, e in enumerate(source.meta.episodes)}
     order, n_train = validation_order({"all": list(episodes)}, val_fraction)
     writer = AtomicDatasetWriter(out_repo_id or f"{repo_id}_canonical", output_dir, source.fps, canonical_features(image_size), resume)
-    with suspend_on_interrupt(writer):
+    with suspend_on_interrupt():
         for key in tqdm([k for k in order if k not in writer.done], desc="converting teleoperation", unit="episode", disable=not progress):
             writer.add_episode(key, _episode_frames(source, episodes[key], embodiment, cell, views, joints, jaw_index))
     return writer.finish(n_train, card_text(embodiment.display_name), TAGS)
@@ -139,7 +143,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         out = convert(args.repo_id, args.root, args.robot, args.output_dir, args.out_repo_id, args.calibration,
                       args.background, args.image_size, args.val_fraction, args.resume)
-    except ConversionError as err:
+    except SkelWAMError as err:  # bad input, an unknown robot, a missing calibration
         parser.exit(2, f"skelwam-convert-teleop: {err}\n")
     if args.push_to_hub:
         push(args.out_repo_id or f"{args.repo_id}_canonical", out, card_text(load_embodiment(args.robot).display_name), TAGS)

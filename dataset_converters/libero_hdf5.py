@@ -25,10 +25,12 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from lerobot_skelwam.exceptions import SkelWAMError
+
 REQUIRED = ("actions", "states", "obs/joint_states")
 
 
-class DemoFileError(ValueError):
+class DemoFileError(SkelWAMError, ValueError):
     """A demonstration file that is not in LIBERO's layout."""
 
 
@@ -103,7 +105,9 @@ def read_demo(path: str | Path, name: str) -> Demo:
                     int(g.attrs["init_state_index"]) if "init_state_index" in g.attrs else None,
                     int(g.attrs["scene_seed"]) if "scene_seed" in g.attrs else None)
     T = len(demo.actions)
-    if len(set(lengths.values())) != 1 or T == 0:
+    if T == 0:
+        raise DemoFileError(f"{path}:{name}: the demo has no steps (0 actions)")
+    if len(set(lengths.values())) != 1:
         raise DemoFileError(f"{path}:{name}: mismatched lengths {lengths}")
     if demo.actions.shape[1] != 7:
         raise DemoFileError(f"{path}:{name}: actions are {demo.actions.shape[1]}-D, LIBERO's are 7-D")

@@ -38,6 +38,7 @@ from lerobot_skelwam.embodiments.model import subtree_bodies
 from lerobot_skelwam.envs.cross10_tasks import Cross10Task, select_tasks, task_files
 from lerobot_skelwam.envs.libero_conventions import GRIPPER_CLOSE, GRIPPER_OPEN, axis_angle_matrix, matrix_quat_wxyz, osc_scale
 from lerobot_skelwam.envs.libero_cross10 import SCENES, LiberoCross10Env
+from lerobot_skelwam.exceptions import SkelWAMError
 
 from .libero_hdf5 import Demo, write_demo_file
 
@@ -68,7 +69,7 @@ def _rotate_towards(R: np.ndarray, R_goal: np.ndarray, step: float) -> np.ndarra
     return axis_angle_matrix(w * min(1.0, step / max(float(np.linalg.norm(w)), 1e-12))) @ R
 
 
-class UnsupportedTask(ValueError):
+class UnsupportedTask(SkelWAMError, ValueError):
     """A task whose goal the scripted expert has no strategy for."""
 
 

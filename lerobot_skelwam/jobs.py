@@ -1,10 +1,18 @@
-"""Running CLI jobs (``lerobot-train``, ``lerobot-eval``) side by side on the machine's cores."""
+"""Running CLI jobs (``lerobot-train``, ``lerobot-eval``) side by side on the machine's cores, each
+in a process group of its own that goes when its runner goes (an error, Ctrl-C, SIGTERM, SIGHUP)."""
 
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor, as_completed
+from contextlib import contextmanager
+
+_children: set[subprocess.Popen] = set()
+_children_lock = threading.Lock()
 
 
 def shared_core_env(env: dict[str, str] | None = None) -> dict[str, str]:
@@ -24,3 +32,63 @@ def in_parallel(fn: Callable, calls: Iterable[tuple], jobs: int) -> Iterator:
         except BaseException:
             pool.shutdown(cancel_futures=True)
             raise
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    """SIGTERM to ``proc``'s process group, SIGKILL after 5 s."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+            proc.wait(timeout=5)
+            return
+        except ProcessLookupError:
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def kill_children() -> None:
+    """Kill every child process group started by ``child_process`` that still runs."""
+    with _children_lock:
+        running = [p for p in _children if p.poll() is None]
+    for proc in running:
+        _kill_group(proc)
+
+
+@contextmanager
+def child_process(cmd: list[str], **popen_kwargs) -> Iterator[subprocess.Popen]:
+    """``Popen(cmd)`` in a new process group (with whatever it starts itself); the group is killed
+    when the ``with`` block is left before it ends (an error, or a signal under ``stop_children_on_signals``)."""
+    proc = subprocess.Popen(cmd, start_new_session=True, **popen_kwargs)
+    with _children_lock:
+        _children.add(proc)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            _kill_group(proc)
+        with _children_lock:
+            _children.discard(proc)
+
+
+@contextmanager
+def stop_children_on_signals() -> Iterator[None]:
+    """While active (in the main thread): SIGINT, SIGTERM and SIGHUP first kill every child group of
+    ``child_process`` (they are not in the terminal's group, so Ctrl-C does not reach them), then end
+    this process (KeyboardInterrupt, or SystemExit 128 + signal). SIGKILL cannot be caught: kill the
+    runner's own group (``kill -- -PGID``) to stop everything then."""
+    def stop(signum, _frame):
+        kill_children()
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise SystemExit(128 + signum)
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

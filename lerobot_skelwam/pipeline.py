@@ -41,7 +41,7 @@ from tqdm import tqdm
 
 from ._assets import policy_config_path
 from .embodiments import SOURCE_EMBODIMENT, load_embodiment, target_embodiment_names
-from .jobs import in_parallel, shared_core_env
+from .jobs import child_process, in_parallel, shared_core_env, stop_children_on_signals
 
 STAGES = ("demos", "dataset", "train", "eval", "report", "hub")
 METHODS = ("skelwam", "skelwam_wo_v", "diffusion")
@@ -161,20 +161,25 @@ class Pipeline:
         self.paths["logs"].mkdir(exist_ok=True)
         stages = [s for s in STAGES if s in self.c.stages and (s != "hub" or self.c.hub_prefix)]
         ran = False  # once a stage runs, the later ones are stale: they read what it wrote
-        for stage in stages:
-            if not ran and self._done(stage):
-                print(f"[{stage}] done already, skipped", flush=True)
-                continue
-            ran = True
-            print(f"[{stage}] running", flush=True)
-            start = time.perf_counter()
-            getattr(self, f"stage_{stage}")()
-            seconds = time.perf_counter() - start
-            self.summary["stages"][stage] = {"seconds": round(seconds, 1), "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
-            self.summary["config"] = {k: str(v) if isinstance(v, Path) else v for k, v in asdict(self.c).items()}
-            self.summary_path.write_text(json.dumps(self.summary, indent=2))
-            print(f"[{stage}] finished in {seconds:.0f} s", flush=True)
+        with stop_children_on_signals():  # a killed pipeline takes its lerobot-train / lerobot-eval runs with it
+            for stage in stages:
+                ran = self._run_stage(stage, ran)
         return self.out
+
+    def _run_stage(self, stage: str, ran: bool) -> bool:
+        """Run ``stage`` unless it is done and nothing before it ran; returns whether a stage has run."""
+        if not ran and self._done(stage):
+            print(f"[{stage}] done already, skipped", flush=True)
+            return False
+        print(f"[{stage}] running", flush=True)
+        start = time.perf_counter()
+        getattr(self, f"stage_{stage}")()
+        seconds = time.perf_counter() - start
+        self.summary["stages"][stage] = {"seconds": round(seconds, 1), "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
+        self.summary["config"] = {k: str(v) if isinstance(v, Path) else v for k, v in asdict(self.c).items()}
+        self.summary_path.write_text(json.dumps(self.summary, indent=2))
+        print(f"[{stage}] finished in {seconds:.0f} s", flush=True)
+        return True
 
     def _subprocess(self, name: str, cmd: list[str], total_steps: int | None = None, position: int = 0,
                     threads: bool = False) -> None:
@@ -184,8 +189,7 @@ class Pipeline:
         env = {**os.environ, "HF_HUB_OFFLINE": os.environ.get("HF_HUB_OFFLINE", "1")}
         env = shared_core_env(env) if threads else env
         bar = tqdm(total=total_steps, desc=name, unit="step", position=position) if total_steps else None
-        with log.open("w") as f:
-            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        with log.open("w") as f, child_process(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env) as proc:
             for line in proc.stdout:
                 f.write(line)
                 done = steps_done(line)

@@ -6,13 +6,12 @@ from .factory import DECODER_KINDS, make_decoder, summarize
 from .feedback import next_policy_state
 from .pcc_decoder import PCCDecoder
 from .placo_decoder import PlacoDecoder
-from .receding_horizon import RecedingHorizon
 from .result import DecodeResult, DecodeStatus
 from .skeleton_interface import InterfaceStep, SkeletonInterface
 from .target import DecoderInputError, SkeletonTarget
 
 __all__ = [
     "Decoder", "DecoderConfig", "DECODER_KINDS", "make_decoder", "summarize", "next_policy_state",
-    "PCCDecoder", "PlacoDecoder", "RecedingHorizon", "DecodeResult", "DecodeStatus", "DecoderInputError", "SkeletonTarget",
+    "PCCDecoder", "PlacoDecoder", "DecodeResult", "DecodeStatus", "DecoderInputError", "SkeletonTarget",
     "InterfaceStep", "SkeletonInterface",
 ]

@@ -8,7 +8,11 @@
 ``--eval.n_episodes=J``; episode n of a cell is paired trial n) and appends one record per episode
 to ``results.jsonl`` when the cell has finished. A cell whose records are all there is skipped, so
 a crashed run continues where it stopped; an interrupted cell is run again and its records, keyed
-by (method, robot, task, trial), never count twice. Videos are kept only with ``--videos``. Each
+by (method, robot, task, trial), never count twice; a cut-off last line (a run killed while writing
+it) is removed with a warning. Records carry the checkpoint's identity (``checkpoint_identity``), and
+a rerun with another ``--policy.path`` under the same method name is refused. Each cell's
+``lerobot-eval`` runs in a process group of its own, killed with the runner (Ctrl-C, SIGTERM,
+SIGHUP). Videos are kept only with ``--videos``. Each
 record also carries the episode's slow-down (control periods per env step, from the env's
 ``episode_log``): the time the arm's interface took beyond LIBERO's horizon's pace.
 """
@@ -16,6 +20,7 @@ record also carries the episode's slow-down (control periods per env step, from 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import shutil
 import subprocess
@@ -25,21 +30,50 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..embodiments import load_embodiment, target_embodiment_names
-from ..jobs import in_parallel, shared_core_env
-from .cross10_report import read_results, write_report
+from ..jobs import child_process, in_parallel, shared_core_env, stop_children_on_signals
+from .cross10_report import check_method_name, read_results, repair_results, validate_record, write_report
 from .cross10_tasks import TRIALS_PER_TASK, select_tasks
 
 RESULTS_FILE = "results.jsonl"
 EPISODE_LOG = "episodes.jsonl"  # the env's own record of each episode in a cell's eval folder
 
 
-def _done(results: Path, method: str) -> set[tuple[str, str, int]]:
+def checkpoint_identity(eval_args: list[str]) -> str | None:
+    """What ``--policy.path`` evaluates: for a local checkpoint the sha256 (first 16 hex digits) of its
+    ``config.json`` and ``model.safetensors``, for a Hub id the id itself; None without a path."""
+    path = next((a.split("=", 1)[1] for a in eval_args if a.startswith("--policy.path=")), None)
+    if path is None:
+        return None
+    folder = Path(path)
+    if not folder.exists():
+        return f"hub:{path}"
+    files = [folder / "config.json", folder / "model.safetensors"]
+    missing = [f.name for f in files if not f.is_file()]
+    if missing:
+        raise FileNotFoundError(f"--policy.path={path} is not a saved policy: no {', '.join(missing)}")
+    digest = hashlib.sha256()
+    for f in files:
+        with f.open("rb") as stream:
+            for block in iter(lambda: stream.read(1 << 20), b""):
+                digest.update(block)
+    return digest.hexdigest()[:16]
+
+
+def _done(results: Path, method: str, checkpoint: str | None) -> set[tuple[str, str, int]]:
+    """The (robot, task, trial) episodes of ``method`` already in ``results``; refuses records of the
+    same method from another checkpoint (a rerun in the same folder would silently report them)."""
     if not results.is_file():
         return set()
-    return {(r["robot"], r["task"], int(r["trial"])) for r in read_results(results) if r["method"] == method}
+    records = [r for r in read_results(results) if r["method"] == method]
+    other = sorted({r.get("checkpoint") for r in records} - {checkpoint, None})
+    if checkpoint is not None and other:
+        raise ValueError(f"{results} holds {method!r} episodes of another checkpoint ({', '.join(other)}); this run "
+                         f"evaluates {checkpoint}. Use another --method name or --output-dir (or remove those records).")
+    return {(r["robot"], r["task"], r["trial"]) for r in records}
 
 
-def _cell_records(eval_dir: Path, method: str, robot: str, task_key: str, group: str, trials: int) -> list[dict]:
+def _cell_records(eval_dir: Path, method: str, robot: str, task_key: str, group: str, trials: int,
+                  checkpoint: str | None) -> list[dict]:
     info = json.loads((eval_dir / "eval_info.json").read_text())
     cell = next((t for t in info["per_task"] if t["task_group"] == group), None)
     successes = cell["metrics"]["successes"] if cell else []
@@ -47,18 +81,22 @@ def _cell_records(eval_dir: Path, method: str, robot: str, task_key: str, group:
         raise RuntimeError(f"lerobot-eval reported {len(successes)} episodes for {robot}/{task_key}, expected {trials} ({eval_dir})")
     log = eval_dir / EPISODE_LOG
     episodes = {int(e["trial"]): e for e in map(json.loads, log.read_text().splitlines())} if log.is_file() else {}
-    return [{"method": method, "robot": robot, "task": task_key, "trial": n, "success": bool(s),
-             **({"slowdown": episodes[n]["slowdown"]} if n in episodes else {})} for n, s in enumerate(successes)]
+    return [validate_record({"method": method, "robot": robot, "task": task_key, "trial": n, "success": bool(s),
+                             **({"slowdown": episodes[n]["slowdown"]} if n in episodes else {}),
+                             **({"checkpoint": checkpoint} if checkpoint else {})}) for n, s in enumerate(successes)]
 
 
 def run_protocol(method: str, output_dir: str | Path, robots: list[str], tasks: str, trials: int, eval_args: list[str],
                  videos: bool = False, jobs: int = 1) -> Path:
     """Evaluate every (robot, task) cell not yet in ``output_dir/results.jsonl``, ``jobs`` cells at a
     time (each ``lerobot-eval`` then gets one intra-op thread); returns that file."""
+    check_method_name(method)
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = out / RESULTS_FILE
-    done = _done(results, method)
+    repair_results(results)
+    checkpoint = checkpoint_identity(eval_args)
+    done = _done(results, method, checkpoint)
     cells = [(r, t) for r in robots for t in select_tasks(tasks)]
     todo = [(r, t) for r, t in cells if not all((r, t.key, n) in done for n in range(trials))]
     env = shared_core_env() if jobs > 1 else None
@@ -71,17 +109,19 @@ def run_protocol(method: str, output_dir: str | Path, robots: list[str], tasks: 
                "--env.trial=0", f"--eval.n_episodes={trials}", f"--output_dir={eval_dir}", f"--env.episode_log={eval_dir / EPISODE_LOG}"]
         if "--eval.batch_size" not in " ".join(eval_args):
             cmd.append("--eval.batch_size=1")
-        run = subprocess.run(cmd, capture_output=True, text=True, env=env)
-        if run.returncode != 0:
-            raise RuntimeError(f"lerobot-eval failed for {robot}/{task.key} (exit {run.returncode}):\n{run.stderr[-4000:]}")
-        return eval_dir, _cell_records(eval_dir, method, robot, task.key, f"{robot}-{task.group}", trials)
+        with child_process(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) as proc:
+            _, stderr = proc.communicate()
+        if proc.returncode != 0:
+            raise RuntimeError(f"lerobot-eval failed for {robot}/{task.key} (exit {proc.returncode}):\n{stderr[-4000:]}")
+        return eval_dir, _cell_records(eval_dir, method, robot, task.key, f"{robot}-{task.group}", trials, checkpoint)
 
-    for eval_dir, records in tqdm(in_parallel(evaluate, todo, jobs), total=len(cells), initial=len(cells) - len(todo),
-                                  desc=f"LIBERO-Cross10 {method}", unit="cell"):
-        with results.open("a") as f:  # a finished cell at a time: what is written is whole
-            f.writelines(json.dumps(r) + "\n" for r in records)
-        if not videos:
-            shutil.rmtree(eval_dir / "videos", ignore_errors=True)
+    with stop_children_on_signals():
+        for eval_dir, records in tqdm(in_parallel(evaluate, todo, jobs), total=len(cells), initial=len(cells) - len(todo),
+                                      desc=f"LIBERO-Cross10 {method}", unit="cell"):
+            with results.open("a") as f:  # a finished cell at a time: what is written is whole
+                f.writelines(json.dumps(r) + "\n" for r in records)
+            if not videos:
+                shutil.rmtree(eval_dir / "videos", ignore_errors=True)
     return results
 
 

@@ -1,7 +1,8 @@
 """LIBERO-Cross10 reports from per-episode results (paper, Table 2 and Fig. 5).
 
 A results file is JSON lines, one episode each: ``{"method", "robot", "task", "trial", "success"}``
-(``task`` a Cross10 task key such as ``cross_goal_8``). ``build_report`` gives per-target success
+(``task`` a Cross10 task key such as ``cross_goal_8``), optionally ``slowdown`` and ``checkpoint``;
+every record is validated when it is written and when it is read. ``build_report`` gives per-target success
 (%), the group means (Industrial / Redundant / Lightweight / Continuum, from the registry), the
 equally weighted mean over targets (the Franka source reported separately), per-suite success
 with 95% Wilson intervals and the target x task matrix; ``write_report`` writes it as JSON,
@@ -11,14 +12,20 @@ Markdown and PNGs.
 from __future__ import annotations
 
 import json
+import logging
 import math
+import re
 from collections import defaultdict
 from pathlib import Path
 
-from ..embodiments import SOURCE_EMBODIMENT, load_embodiment, target_embodiment_names
-from .cross10_tasks import SUITE_GROUPS, all_tasks
+from ..embodiments import SOURCE_EMBODIMENT, embodiment_names, load_embodiment, target_embodiment_names
+from .cross10_tasks import INIT_STATES_PER_TASK, SUITE_GROUPS, all_tasks
 
+logger = logging.getLogger(__name__)
 REPORT_GROUPS = ("industrial", "redundant", "lightweight", "continuum")
+RECORD_FIELDS = ("method", "robot", "task", "trial", "success")
+OPTIONAL_FIELDS = ("slowdown", "checkpoint")  # control periods per env step; the policy checkpoint's identity
+METHOD_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
 Z_95 = 1.959963984540054
 
 
@@ -32,20 +39,71 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
     return min(max(0.0, centre - half), p), max(min(1.0, centre + half), p)  # rounding never leaves p outside
 
 
+def check_method_name(name: str) -> str:
+    """A method name is a results key and a folder name: letters, digits, ``_ . + -``, no path."""
+    if not isinstance(name, str) or not METHOD_NAME.fullmatch(name) or ".." in name:
+        raise ValueError(f"method name {name!r} must be 1-64 letters, digits or _ . + - (it names a folder; no '/' or '..')")
+    return name
+
+
+def validate_record(record) -> dict:
+    """One episode record checked as the protocol writes it; raises ValueError naming the field."""
+    if not isinstance(record, dict):
+        raise ValueError(f"a record is a JSON object, got {type(record).__name__}")
+    missing = [k for k in RECORD_FIELDS if k not in record]
+    unknown = [k for k in record if k not in RECORD_FIELDS and k not in OPTIONAL_FIELDS]
+    if missing or unknown:
+        raise ValueError(f"record fields missing {missing}, unknown {unknown}")
+    check_method_name(record["method"])
+    if record["robot"] not in embodiment_names():
+        raise ValueError(f"unknown robot {record['robot']!r}")
+    if record["task"] not in {t.key for t in all_tasks()}:
+        raise ValueError(f"unknown LIBERO-Cross10 task {record['task']!r}")
+    trial = record["trial"]
+    if isinstance(trial, bool) or not isinstance(trial, int) or not 0 <= trial < INIT_STATES_PER_TASK:
+        raise ValueError(f"trial must be an integer in [0, {INIT_STATES_PER_TASK}), got {trial!r}")
+    if not isinstance(record["success"], bool):
+        raise ValueError(f"success must be true or false, got {record['success']!r}")
+    slowdown = record.get("slowdown", 1.0)
+    if isinstance(slowdown, bool) or not isinstance(slowdown, (int, float)) or not 1.0 <= slowdown < math.inf:
+        raise ValueError(f"slowdown must be a finite number >= 1, got {slowdown!r}")
+    if not isinstance(record.get("checkpoint", ""), str):
+        raise ValueError(f"checkpoint must be a string, got {record['checkpoint']!r}")
+    return record
+
+
 def read_results(path: str | Path) -> list[dict]:
-    """Episodes of a results file; the last record of a (method, robot, task, trial) wins."""
+    """Episodes of a results file, each record validated; the last record of a (method, robot,
+    task, trial) wins. A cut-off last line (a run killed mid-write) is skipped with a warning."""
+    text = Path(path).read_text()
+    lines = text.splitlines()
     episodes = {}
-    for number, line in enumerate(Path(path).read_text().splitlines(), 1):
+    for number, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
-            record = json.loads(line)
-            key = (record["method"], record["robot"], record["task"], int(record["trial"]))
-            record["success"] = bool(record["success"])
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
+            record = validate_record(json.loads(line))
+        except json.JSONDecodeError as err:
+            if number == len(lines) and not text.endswith("\n"):
+                logger.warning("%s:%d: a cut-off last record (a run killed while writing it) is skipped", path, number)
+                continue
             raise ValueError(f"{path}:{number}: not a LIBERO-Cross10 episode record ({err}): {line[:120]}") from err
-        episodes[key] = record
+        except ValueError as err:
+            raise ValueError(f"{path}:{number}: not a LIBERO-Cross10 episode record ({err}): {line[:120]}") from err
+        episodes[(record["method"], record["robot"], record["task"], record["trial"])] = record
     return list(episodes.values())
+
+
+def repair_results(path: Path) -> None:
+    """Cut a results file's unfinished last line (a run killed while writing it), with a warning, so
+    that appended records start on a line of their own."""
+    if not path.is_file():
+        return
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        keep = data.rfind(b"\n") + 1
+        logger.warning("%s: cut-off last record removed (%d bytes, a run killed while writing it)", path, len(data) - keep)
+        path.write_bytes(data[:keep])
 
 
 def _rate(outcomes: list[bool]) -> dict:
@@ -142,7 +200,9 @@ def draw_success_matrix(ax, grid, row_labels: list[str], col_labels: list[str], 
         if np.isnan(grid[i, j]):
             ax.text(j, i, NOT_EVALUATED.replace(" ", "\n"), ha="center", va="center", fontsize=6, color="#555555")
         else:
-            ax.text(j, i, f"{grid[i, j]:.0f}" if texts is None else texts[i][j], ha="center", va="center", fontsize=7)
+            r, g, b, _ = image.cmap(image.norm(grid[i, j]))
+            ax.text(j, i, f"{grid[i, j]:.0f}" if texts is None else texts[i][j], ha="center", va="center", fontsize=7,
+                    color="black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "white")  # legible on the cell's colour
     ax.set_xticks(range(len(col_labels)), col_labels, rotation=35, ha="right")
     ax.set_yticks(range(len(row_labels)), row_labels)
     return image
@@ -167,6 +227,7 @@ def suites_figure(report: dict):
         for k in set(range(len(suites))) - set(done):
             ax.text(x[k], 2, NOT_EVALUATED, rotation=90, ha="center", va="bottom", fontsize=8, color="#555555")
     ax.set_xticks(np.arange(len(suites)) + width * (len(report) - 1) / 2, suites)
+    ax.set_xlim(-0.6, len(suites) - 0.4 + width * (len(report) - 1))  # every suite's slot, evaluated or not
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 100)
     ax.legend()

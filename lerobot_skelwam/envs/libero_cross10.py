@@ -506,6 +506,10 @@ class LiberoCross10Env(gym.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"{self.action_type} action for {self.robot} has shape {self.action_space.shape}, got {action.shape}")
+        bad = np.flatnonzero(~np.isfinite(action))
+        if bad.size:  # refused before any goal or jaw state takes it: the next finite action works as before
+            raise ValueError(f"{self.action_type} action for {self.robot} is not finite at indices {bad.tolist()} "
+                             f"({action[bad].tolist()}); refused, nothing applied")
         periods, facts = self._step_sim(action)
         self._steps += periods
         self._env_steps += 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from lerobot.cameras import CameraConfig
@@ -10,6 +11,14 @@ from lerobot.robots import RobotConfig
 from ..decoders.skeleton_interface import DEFAULT_MAX_SLOWDOWN
 
 INTERFACES = ("native", "skeleton")
+# the ranges the safety settings may take: (low, high], each physically sensible for an arm beside people
+SAFETY_RANGES = {
+    "max_joint_step_rad": (0.0, 0.5),  # a target may move at most ~29 deg per action
+    "speed_fraction": (0.0, 0.8),  # set points keep a fifth of every speed limit in reserve
+    "watchdog_timeout_s": (0.0, 5.0),  # motion stops within 5 s of the last action
+    "start_speed_rad_s": (0.0, 1.0),  # the slow move to start_pose
+}
+MAX_LIMIT_MARGIN_RAD = 0.2
 
 
 @dataclass(kw_only=True)
@@ -46,7 +55,14 @@ class ServoArmConfig(RobotConfig):
             missing = [c for c in ("external", "wrist") if c not in self.cameras]
             if missing:
                 raise ValueError(f"interface=skeleton needs cameras named external and wrist; missing {missing}")
-        if self.watchdog_timeout_s <= 0 or self.max_joint_step_rad <= 0 or not 0 < self.speed_fraction <= 1:
-            raise ValueError("watchdog_timeout_s and max_joint_step_rad must be positive, speed_fraction in (0, 1]")
+        for name, (low, high) in SAFETY_RANGES.items():
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and low < value <= high):
+                raise ValueError(f"{name} must be a number in ({low}, {high}], got {value!r}")
+        if not 0 <= self.limit_margin_rad <= MAX_LIMIT_MARGIN_RAD:
+            raise ValueError(f"limit_margin_rad must be in [0, {MAX_LIMIT_MARGIN_RAD}], got {self.limit_margin_rad!r}")
+        if self.start_pose is not None and not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in self.start_pose):
+            raise ValueError(f"start_pose must hold finite joint values (radians), got {self.start_pose!r}")
         if self.control_period_s <= 0 or self.max_slowdown < 1:
             raise ValueError(f"control_period_s must be positive and max_slowdown >= 1, got {self.control_period_s} and {self.max_slowdown}")

@@ -16,7 +16,7 @@ from collections import Counter
 import numpy as np
 from lerobot.cameras import make_cameras_from_configs
 from lerobot.robots import Robot
-from lerobot.utils.errors import DeviceNotConnectedError
+from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnectedError
 
 from ..embodiments import load_embodiment
 from ..skeleton.canonical_state import JAW_OPEN, jaw_state
@@ -30,6 +30,24 @@ from .skeleton_deployment import SKELETON_KEYS, SkeletonDeployment, skeleton_obs
 logger = logging.getLogger(__name__)
 JAW_KEY = "jaw.pos"
 FINISH_TIMEOUT_S = 1.0  # disconnect waits at most this long for the last action's motion to be streamed
+
+
+def action_values(action: dict, keys, robot) -> np.ndarray:
+    """The action's ``keys`` as finite floats; a missing key, a non-number (a string, a bool, None)
+    or a NaN / inf is refused by name before anything reaches the arm."""
+    missing = [k for k in keys if k not in action]
+    if missing:
+        raise KeyError(f"{robot} action lacks {missing[:3]}{'...' if len(missing) > 3 else ''}")
+    values = []
+    for k in keys:
+        v = action[k]
+        if isinstance(v, (str, bytes, bool)) or v is None:
+            raise TypeError(f"{robot} action {k!r} must be a number, got {type(v).__name__} {v!r}")
+        v = float(v)
+        if not np.isfinite(v):
+            raise ValueError(f"{robot} action {k!r} is {v}: refused (no motion, the jaw unchanged)")
+        values.append(v)
+    return np.array(values)
 
 
 def native_feature_keys(joint_names) -> tuple[str, ...]:
@@ -57,6 +75,9 @@ class ServoArmRobot(Robot):
         self._drag = False
         self._period_start: float | None = None  # when the skeleton interface's last period was streamed
         self.stats: Counter = Counter()  # actions applied, clipped, decoder statuses (skeleton interface)
+
+    def __str__(self) -> str:
+        return f"{self.id or self.name} {type(self).__name__}"  # LeRobot prints the id, None unless --robot.id is set
 
     @abc.abstractmethod
     def _make_backend(self) -> ArmBackend:
@@ -100,7 +121,7 @@ class ServoArmRobot(Robot):
         if self.config.start_pose is not None and not self._drag:
             goal = np.asarray(self.config.start_pose, dtype=np.float64)
             lower, upper = self.limits.lower, self.limits.upper
-            if goal.shape != lower.shape or np.any(goal < lower) or np.any(goal > upper):
+            if goal.shape != lower.shape or not np.all((goal >= lower) & (goal <= upper)):  # NaN fails too
                 raise ValueError(f"start_pose {goal.tolist()} is not {lower.size} values inside the joint limits")
             self.backend.move_to(goal, self.config.start_speed_rad_s, timeout_s=60.0)
         if self._drag:
@@ -118,7 +139,7 @@ class ServoArmRobot(Robot):
 
     def connect(self, calibrate: bool = True) -> None:
         if self.backend is not None:
-            raise RuntimeError(f"{self} is already connected")
+            raise DeviceAlreadyConnectedError(f"{self} is already connected")
         if not self.is_calibrated:
             if not calibrate:
                 raise RobotFault(f"{self} is not calibrated: no motion without a cell calibration (connect with calibrate=True)")
@@ -205,6 +226,7 @@ class ServoArmRobot(Robot):
         if self._drag:
             return action  # drag teaching: the hand moves the arm, the actions are the measured joints
         if self.deployment is not None:
+            action_values(action, SKELETON_KEYS, self)
             # a time-scaled action streams its later periods one control period apart (this call then
             # takes that long: the arm's own slowness slows the loop)
             self._period_start = None
@@ -213,11 +235,9 @@ class ServoArmRobot(Robot):
             self.stats[f"decode_{step.status.value}"] += 1
             self.stats["slowed"] += step.slowdown > 1
             return action
-        missing = [k for k in (*self.joint_keys, JAW_KEY) if k not in action]
-        if missing:
-            raise KeyError(f"{self} action lacks {missing}")
+        values = action_values(action, (*self.joint_keys, JAW_KEY), self)
         self.stats["actions"] += 1
-        safe, jaw = self._stream(np.array([float(action[k]) for k in self.joint_keys]), float(action[JAW_KEY]), state.x)
+        safe, jaw = self._stream(values[:-1], values[-1], state.x)
         return {**dict(zip(self.joint_keys, safe.tolist())), JAW_KEY: jaw}
 
     def _stream_period(self, x, jaw: float) -> None:

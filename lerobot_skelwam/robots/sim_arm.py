@@ -1,6 +1,6 @@
 """A simulated position-servoed arm: the registry's MuJoCo model driven by a controller-style servo
 loop, with its cell's cameras published over ZMQ. The backend of the simulated controllers
-(``skelwam-sim-robot``) and of the Feagine A03's ``sim`` backend.
+(``skelwam-sim-jaka``) and of the Feagine A03's ``sim`` backend.
 
 Servo semantics follow an industrial controller: a servo target is reached by linear
 interpolation over a given number of cycles, the drives saturating at the joint speed limits; a

@@ -10,6 +10,7 @@ g = +1 open, -1 closed.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -31,6 +32,8 @@ def jaw_state(command: float, current: float) -> float:
     """The jaw state (+1 open, -1 closed) after a jaw command in the canonical sense: its sign
     (positive opens, negative closes), 0 holds ``current``."""
     command = float(command)
+    if not math.isfinite(command):
+        raise ValueError(f"jaw command must be finite (positive opens, negative closes, 0 holds), got {command}")
     return current if command == 0 else (JAW_OPEN if command > 0 else JAW_CLOSED)
 #: Feature names of z, in order (datasets and robots label their 25 values with them).
 STATE_NAMES = (

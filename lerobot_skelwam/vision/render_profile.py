@@ -25,12 +25,13 @@ import mujoco
 import numpy as np
 
 from ..dataset_metadata import RENDER_PROFILE_KEY, read_dataset_metadata
+from ..exceptions import SkelWAMError
 from .mesh_simplification import simplify_visual_meshes
 
 DEFAULT_RENDER_PROFILE = "fast"
 
 
-class RenderProfileMismatchError(ValueError):
+class RenderProfileMismatchError(SkelWAMError, ValueError):
     """A policy is evaluated with another render profile than its training data was rendered with."""
 
 

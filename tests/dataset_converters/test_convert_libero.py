@@ -226,7 +226,7 @@ def test_an_interrupted_conversion_leaves_no_dataset_and_resumes(demos, tmp_path
         return real_replay(env, source)
 
     def save_episode(self, *args, **kwargs):  # `kill` (SIGTERM) while the second canonical episode is written
-        if len(calls) == 2 and self.root.name == "canonical.partial":
+        if len(calls) == 2 and self.root.parent.parent.name == "canonical.partial":  # <partial>/episodes/.tmp-<n>
             assert signal.getsignal(signal.SIGTERM) not in (signal.SIG_DFL, None), "SIGTERM would kill the conversion mid-write"
             os.kill(os.getpid(), signal.SIGTERM)
         return real_save(self, *args, **kwargs)
@@ -236,7 +236,7 @@ def test_an_interrupted_conversion_leaves_no_dataset_and_resumes(demos, tmp_path
     with pytest.raises(KeyboardInterrupt, match="after the episode being written"):
         convert_libero.convert([demos], out, image_size=SIZE, progress=False)
     assert not (out / "canonical").exists() and signal.getsignal(signal.SIGTERM) == handler_before
-    progress = {name: json.loads((out / f"{name}.partial" / "progress.json").read_text())["episodes"] for name in ("canonical", "native")}
+    progress = {name: _finished_episodes(out / f"{name}.partial") for name in ("canonical", "native")}
     assert progress == {"canonical": calls[:2], "native": calls[:1]}  # the episode being written was finished first
     folders = convert_libero.convert([demos], out, image_size=SIZE, resume=True, progress=False)
     assert calls[2:] == [calls[1]]  # only the demo the native dataset lacked was replayed again
@@ -246,6 +246,47 @@ def test_an_interrupted_conversion_leaves_no_dataset_and_resumes(demos, tmp_path
         assert info["total_episodes"] == 2 and LeRobotDataset(f"r/{name}", root=folders[name]).num_episodes == 2
 
 
+def _finished_episodes(partial: Path) -> list[str]:
+    """Source keys of the episodes a partial dataset holds whole, in order."""
+    return [json.loads((p / "source.json").read_text())["key"] for p in sorted((partial / "episodes").glob("[0-9]*"))]
+
+
+KILL_SCRIPT = """
+import sys
+from pathlib import Path
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot_skelwam.dataset_converters import convert_libero
+real = LeRobotDataset.save_episode
+def save_episode(self, *args, **kwargs):  # killed mid-write of the second canonical episode, as the OOM killer would
+    if self.root.parent.name == "episodes" and self.root.parent.parent.name == "canonical.partial" and "000001" in self.root.name:
+        import os, signal
+        os.kill(os.getpid(), signal.SIGKILL)
+    return real(self, *args, **kwargs)
+LeRobotDataset.save_episode = save_episode
+convert_libero.convert([Path(sys.argv[1])], Path(sys.argv[2]), image_size=int(sys.argv[3]), progress=False)
+"""
+
+
+def test_a_conversion_killed_by_sigkill_resumes_to_a_whole_dataset(demos, tmp_path):
+    """SIGKILL cannot be caught: whatever was finished survives it, what was being written is dropped
+    on resume, and the resumed dataset holds every demo once."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    out = tmp_path / "libero"
+    run = subprocess.run([sys.executable, "-c", KILL_SCRIPT, str(demos), str(out), str(SIZE)], capture_output=True, text=True,
+                         env={**os.environ, "HF_HUB_OFFLINE": "1"}, timeout=900)
+    assert run.returncode == -signal.SIGKILL, run.stderr[-3000:]
+    keys = [f"{demos.name}:demo_{i}" for i in range(2)]
+    assert _finished_episodes(out / "canonical.partial") == keys[:1] and _finished_episodes(out / "native.partial") == keys[:1]
+    assert list((out / "canonical.partial" / "episodes").glob(".tmp-*"))  # the episode the kill cut short
+    folders = convert_libero.convert([demos], out, image_size=SIZE, resume=True, progress=False)
+    for name in ("canonical", "native"):
+        dataset = LeRobotDataset(f"r/{name}", root=folders[name])
+        lengths = [len(read_demo(demos, f"demo_{i}")) for i in range(2)]
+        assert dataset.num_episodes == 2 and list(dataset.meta.episodes["length"]) == lengths
+        assert not folders[name].with_name(f"{name}.partial").exists()
+
+
 def _copy_with(demos: Path, path: Path, edit) -> Path:
     path.write_bytes(demos.read_bytes())
     with h5py.File(path, "a") as f:
@@ -253,8 +294,34 @@ def _copy_with(demos: Path, path: Path, edit) -> Path:
     return path
 
 
+def _edited(key: str, change):
+    """An edit replacing dataset ``key`` of the file by ``change(its values)``."""
+    def edit(f):
+        values = np.array(f[key])
+        del f[key]
+        f.create_dataset(key, data=change(values))
+    return edit
+
+
+def _at(index, value):
+    def change(values):
+        values[index] = value
+        return values
+    return change
+
+
 @pytest.mark.parametrize("case, edit, message", [
     ("missing", lambda f: f.__delitem__("data/demo_1/states"), "missing \\['states'\\]"),
+    ("nan joints", _edited("data/demo_1/obs/joint_states", _at((5, 2), np.nan)), "demo_1: obs/joint_states is not finite at step 5"),
+    ("inf joints", _edited("data/demo_0/obs/joint_states", _at((0, 0), np.inf)), "demo_0: obs/joint_states is not finite at step 0"),
+    ("nan actions", _edited("data/demo_1/actions", _at((7, 6), np.nan)), "demo_1: actions is not finite at step 7"),
+    ("nan states", _edited("data/demo_0/states", _at((3, 40), np.nan)), "demo_0: states is not finite at step 3"),
+    ("joint limits", lambda f: (_edited("data/demo_1/obs/joint_states", _at((4, 3), 1.5))(f), _edited("data/demo_1/states", _at((4, 4), 1.5))(f)),
+     "demo_1: step 4: joint 4 at 1.500 rad is beyond the Panda's limits"),
+    ("joints and states", _edited("data/demo_0/obs/joint_states", _at((9, 1), 0.3)), "demo_0: step 9: joint_states differ .* by 0\\.[0-9]+ rad"),
+    ("state width", _edited("data/demo_1/states", lambda v: v[:, :-2]), r"demo_1: states have (\d+) values per step, this task's scene \d+"),
+    ("no steps", lambda f: [_edited(f"data/demo_0/{k}", lambda v: v[:0])(f) for k in ("actions", "states", "obs/joint_states")],
+     "demo_0: the demo has no steps"),
     ("unknown task", lambda f: f["data"].attrs.__setitem__("problem_info", json.dumps({"language_instruction": "juggle"})), "not a LIBERO-Cross10 task"),
     ("lengths", lambda f: (f.__delitem__("data/demo_0/actions"), f.create_dataset("data/demo_0/actions", data=np.zeros((3, 7)))), "mismatched lengths"),
 ])
@@ -263,6 +330,17 @@ def test_malformed_input_is_rejected_and_leaves_nothing(demos, tmp_path, case, e
     out = tmp_path / "libero"
     with pytest.raises(ConversionError, match=message):
         convert_libero.convert([demos, bad], out, image_size=SIZE, progress=False)
+    assert not out.exists()
+
+
+def test_bad_arguments_are_named_before_anything_is_written(demos, tmp_path):
+    out = tmp_path / "libero"
+    with pytest.raises(ConversionError, match=r"validation fraction must be in \[0, 1\), got 1.5"):
+        convert_libero.convert([demos], out, image_size=SIZE, val_fraction=1.5, progress=False)
+    not_a_folder = tmp_path / "a_file"
+    not_a_folder.write_text("")  # an output dir below a file cannot be written (whoever runs the test, root too)
+    with pytest.raises(ConversionError, match="cannot write into .*a_file"):
+        convert_libero.convert([demos], not_a_folder / "libero", image_size=SIZE, progress=False)
     assert not out.exists()
 
 

@@ -9,7 +9,7 @@ import torch
 import yaml
 
 from lerobot_skelwam.dataset_converters.canonical_dataset import ConversionError
-from lerobot_skelwam.dataset_converters.convert_teleop import convert
+from lerobot_skelwam.dataset_converters.convert_teleop import convert, main
 from lerobot_skelwam.embodiments import load_embodiment
 from lerobot_skelwam.vision import SyntheticCell, draw_centerline, load_calibration
 from lerobot_skelwam.vision.calibration import calibration_path
@@ -109,12 +109,15 @@ def test_teleop_recording_converts_to_canonical_states_and_robot_free_views(reco
     assert "Source robot:** JAKA mini2" in (out / "README.md").read_text()
 
 
-def test_bad_recordings_are_rejected_before_anything_is_written(recording, tmp_path):
+def test_bad_recordings_are_rejected_before_anything_is_written(recording, tmp_path, capsys):
     out = tmp_path / "out"
     with pytest.raises(ConversionError, match="calibrated external camera"):  # the shipped 640x480 calibration
         convert("local/jaka_teleop", recording["root"], ROBOT, out, progress=False)
-    with pytest.raises(ConversionError, match="cannot open the recording"):
+    with pytest.raises(ConversionError, match="no LeRobot recording at .*missing .*reads no Hub dataset"):
         convert("local/none", tmp_path / "missing", ROBOT, out, calibration=recording["calibration"], progress=False)
+    with pytest.raises(SystemExit) as exit_code:  # an unknown robot: one line naming the known ones, no traceback
+        main(["--repo-id", "local/jaka_teleop", "--root", str(recording["root"]), "--robot", "r2d2", "--output-dir", str(out)])
+    assert exit_code.value.code == 2 and "unknown embodiment 'r2d2'" in capsys.readouterr().err
     with pytest.raises(ConversionError, match="shipped calibrations"):
         convert("local/jaka_teleop", recording["root"], "ur5e", out, progress=False)
     assert not out.exists() and not out.with_name("out.partial").exists()

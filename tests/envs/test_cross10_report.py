@@ -19,6 +19,15 @@ def test_wilson_interval_matches_hand_computation():
             assert low <= k / n <= high
 
 
+def test_wilson_interval_is_scipys():
+    from scipy.stats import binomtest
+
+    for n in (1, 7, 10, 20, 50, 100):
+        for k in sorted({0, 1, n // 3, n // 2, n - 1, n}):
+            ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+            assert wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-9), (k, n)
+
+
 def _write(tmp_path, records):
     path = tmp_path / "results.jsonl"
     path.write_text("\n".join(json.dumps(r) for r in records) + "\n")
@@ -86,3 +95,22 @@ def test_suites_and_cells_not_evaluated_are_marked_so_never_drawn_as_zero(tmp_pa
     labels = {tuple(round(v) for v in t.get_position()): t.get_text() for t in ax.texts}
     assert labels == {(0, 0): "0", (1, 0): "not\nevaluated", (0, 1): "not\nevaluated", (1, 1): "50"}
     plt.close("all")
+
+
+def test_records_are_validated_strictly_and_a_cut_off_last_line_is_recovered(tmp_path, caplog):
+    from lerobot_skelwam.envs.cross10_report import repair_results
+
+    good = {"method": "m", "robot": "ur5e", "task": "cross_goal_8", "trial": 0, "success": True}
+    for bad, match in (({"success": "false"}, "success must be true or false"), ({"trial": 999}, r"trial must be an integer in \[0, 50\)"),
+                       ({"trial": True}, "trial must be"), ({"robot": "r2d2"}, "unknown robot"), ({"method": "../x"}, "method name"),
+                       ({"slowdown": float("nan")}, "slowdown"), ({"extra": 1}, "unknown"), ({"task": "cross_goal_99"}, "unknown LIBERO")):
+        with pytest.raises(ValueError, match=match):
+            read_results(_write(tmp_path, [good, {**good, **bad}]))
+    path = tmp_path / "results.jsonl"
+    path.write_text(json.dumps(good) + "\n" + json.dumps({**good, "trial": 1})[:30])  # a run killed mid-write
+    assert [r["trial"] for r in read_results(path)] == [0] and "cut-off last record" in caplog.text
+    repair_results(path)
+    assert path.read_text() == json.dumps(good) + "\n"
+    path.write_text(json.dumps(good)[:30] + "\n" + json.dumps(good) + "\n")  # cut off inside the file: an error
+    with pytest.raises(ValueError, match="results.jsonl:1"):
+        read_results(path)

@@ -167,8 +167,14 @@ def test_eef_actions_mean_on_every_arm_what_osc_makes_them_mean_on_the_panda(rob
         fingers_closed = env._finger_state(env.sim.data.qpos, "pos")
         reach = _fingertip_reach(env)
         assert abs(reach - fingertips) < FINGERTIP_TOLERANCE, f"fingertips {1e3 * reach:.1f} mm past the TCP, the Panda's {1e3 * fingertips:.1f}"
+        for bad in (np.nan, np.inf):  # refused before anything takes it: no goal kept, the jaw not touched
+            for index in (PROBE_AXIS, 6):
+                action = np.zeros(7)
+                action[index] = bad
+                with pytest.raises(ValueError, match="not finite"):
+                    env.step(action)
         for _ in range(5):
-            obs, *_ = env.step(np.zeros(7))  # 0 holds: the jaw does not open again
+            obs, *_ = env.step(np.zeros(7))  # 0 holds: the jaw does not open again (nor did the refused NaN touch it)
         fingers = env._finger_state(env.sim.data.qpos, "pos")
         assert obs["skeleton_state"][-1] == -1.0
         assert np.linalg.norm(fingers - fingers_open) >= np.linalg.norm(fingers_closed - fingers_open) - 1e-3 > 5e-3
@@ -187,6 +193,8 @@ def test_native_targets_move_the_commanded_coordinate(robot):
         step = 0.2 if upper - x0[0] > x0[0] - lower else -0.2  # away from the nearer limit
         target = x0.copy()
         target[0] += step
+        with pytest.raises(ValueError, match="not finite"):  # a NaN jaw no longer closes the gripper
+            env.step(np.concatenate([target, [np.nan]]))
         for _ in range(20):
             env.step(np.concatenate([target, [1.0]]))
         moved = env.measured_configuration().numpy() - x0

@@ -16,7 +16,7 @@ from lerobot_skelwam.robots import JakaMini2, JakaMini2Config
 from lerobot_skelwam.robots.errors import OperatorTimeout, ProtocolError, RobotConnectionError, RobotFault
 from lerobot_skelwam.robots.jaka_mini2 import jaka_protocol as jp
 from lerobot_skelwam.robots.jaka_mini2.jaka_client import JakaClient
-from lerobot_skelwam.robots.jaka_mini2.sim_controller import JakaSimController, _frame_bytes
+from lerobot_skelwam.robots.jaka_mini2.sim_controller import JakaSimController, _frame_bytes, exposure_warning
 from lerobot_skelwam.robots.skeleton_deployment import SKELETON_KEYS
 from lerobot_skelwam.skeleton import TCP_POSITION
 from lerobot_skelwam.vision.calibration import CalibrationError
@@ -341,3 +341,48 @@ def test_drag_teaching_waits_for_the_operators_free_drive():
             assert controller.drag and np.abs(joints(robot, robot.get_observation()) - first).max() > 1e-3  # hand-guided
         finally:
             robot.disconnect()
+
+
+def test_bad_settings_and_actions_are_refused_before_anything_reaches_the_arm(sim):
+    nan = float("nan")
+    for setting, match in (({"max_joint_step_rad": 100.0}, r"max_joint_step_rad must be a number in \(0.0, 0.5\]"),
+                           ({"watchdog_timeout_s": 1e9}, "watchdog_timeout_s"), ({"speed_fraction": 1.0}, "speed_fraction"),
+                           ({"start_pose": [nan] * 6}, "start_pose must hold finite")):
+        with pytest.raises(ValueError, match=match):
+            make_robot(sim, **setting)
+    robot = make_robot(sim, watchdog_timeout_s=5.0)
+    assert str(robot) == "jaka_mini2 JakaMini2"  # not "None JakaMini2" when --robot.id is unset
+    robot.connect()
+    try:
+        x0 = joints(robot, robot.get_observation())
+        good = {**dict(zip(robot.joint_keys, x0)), "jaw.pos": -1.0}
+        for bad, error, match in (({"jaw.pos": nan}, ValueError, "'jaw.pos' is nan"), ({"jaw.pos": float("inf")}, ValueError, "is inf"),
+                                  ({"joint_2.pos": "0.1"}, TypeError, "'joint_2.pos' must be a number, got str"),
+                                  ({"joint_1.pos": nan}, ValueError, "'joint_1.pos' is nan")):
+            with pytest.raises(error, match=match):
+                robot.send_action({**good, **bad})
+        assert sim.servo_j_count == 0 and sim.tool_outputs[0] == 1  # no set point sent, the jaw still open
+        robot.send_action(good)
+        wait_until(lambda: sim.tool_outputs[0] == 0, what="the jaw closed by the good action")
+    finally:
+        robot.disconnect()
+
+
+def test_one_commanding_client_at_a_time_and_a_closed_command_link_is_lost_at_once(sim):
+    robot = make_robot(sim)
+    robot.connect()
+    try:
+        intruder = JakaClient("127.0.0.1", **sim.ports, timeout_s=0.5)
+        with pytest.raises(RobotConnectionError, match="another client may hold its command port"):
+            intruder.connect()
+        intruder.close()
+        assert robot.backend.client.call(jp.GET_STATE)["power"] == "powered_on"  # the robot still commands the arm
+        sim.close_command_client()  # as a controller does when another client takes the port
+        t = time.monotonic()
+        wait_until(lambda: robot.backend.client.lost, what="the lost command link")
+        assert time.monotonic() - t < 0.25  # within a few 30 ms stream periods, not at the next command
+        with pytest.raises(RobotConnectionError, match="connection lost"):
+            robot.get_observation()
+    finally:
+        robot.disconnect()
+    assert exposure_warning("127.0.0.1") is None and "no authentication" in exposure_warning("0.0.0.0")

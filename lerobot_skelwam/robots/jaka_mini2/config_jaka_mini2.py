@@ -14,7 +14,7 @@ GRIPPER_DRIVERS = ("tool_io",)
 @dataclass(kw_only=True)
 class JakaMini2Config(ServoArmConfig):
     """JAKA mini2 over JAKA's TCP/IP protocol. For the simulated controller on this machine:
-    ``skelwam-sim-robot jaka_mini2`` and ``--robot.host=127.0.0.1``."""
+    ``skelwam-sim-jaka`` and ``--robot.host=127.0.0.1``."""
 
     host: str = "10.5.5.100"
     command_port: int = jp.COMMAND_PORT

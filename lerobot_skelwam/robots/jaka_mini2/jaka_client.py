@@ -7,6 +7,7 @@ stage (power on, enable, servo mode) is commanded, then awaited in the state str
 from __future__ import annotations
 
 import logging
+import select
 import socket
 import threading
 import time
@@ -46,7 +47,7 @@ class JakaClient:
             sock = socket.create_connection((self.host, port), timeout=self.timeout_s)
         except OSError as err:
             raise RobotConnectionError(f"cannot reach the JAKA controller at {self.host}:{port} ({err}); "
-                                       "check the address, or start the simulated one: skelwam-sim-robot jaka_mini2") from err
+                                       "check the address, or start the simulated one: skelwam-sim-jaka") from err
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         return sock
 
@@ -86,6 +87,7 @@ class JakaClient:
             if not data:
                 return self._lose("state stream closed by the controller")
             now = time.monotonic()
+            self._check_command_link()
             for message in self._state_stream.feed(data):
                 try:
                     state = jp.ControllerState.parse(message, now, self.dof)
@@ -95,6 +97,21 @@ class JakaClient:
                 with self._state_cond:
                     self._state = state
                     self._state_cond.notify_all()
+
+    def _check_command_link(self) -> None:
+        """Between commands, a command connection the controller closed (another client took the
+        port, or it restarted) is a lost link now, not at the next command: checked every state frame."""
+        sock = self._cmd
+        if sock is None or not self._cmd_lock.acquire(blocking=False):  # a command in flight reads its own reply
+            return
+        try:
+            readable, _, _ = select.select([sock], [], [], 0)
+            if readable and sock.recv(1, socket.MSG_PEEK) == b"":
+                self._lose("the controller closed the command connection (another client may hold its command port)")
+        except OSError as err:
+            self._lose(f"command connection: {err}")
+        finally:
+            self._cmd_lock.release()
 
     def state(self, max_age_s: float | None = None) -> jp.ControllerState:
         """The latest state, at most ``max_age_s`` old. An older one (the caller paused, e.g. to save an

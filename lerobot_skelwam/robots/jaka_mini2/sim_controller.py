@@ -13,15 +13,18 @@ then reports them), the state stream carries the full public field set (hex ``er
 ``extio``, ``len``; about 5 kB a frame) every ``state_period_s`` (30 ms), and an emergency stop
 drops the power. Drag teaching is the operator's free-drive button (no command enters it):
 ``free_drive=True`` is an operator who holds it while the arm is enabled and not servoing, until
-the arm is disabled after teaching; a simulated hand then guides the arm and works the jaw. Only one command client at a time (a new one
-replaces the old); any number of state clients. Faults can be injected for tests.
+the arm is disabled after teaching; a simulated hand then guides the arm and works the jaw. Only one command client at a time (a second
+one is refused while the first holds the port); any number of state clients. Faults can be
+injected for tests. The protocol has no authentication: serve on loopback (a warning says so otherwise).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import select
 import socket
+import sys
 import threading
 import time
 
@@ -45,6 +48,15 @@ def _listener(host: str, port: int) -> socket.socket:
     sock.listen(8)
     sock.settimeout(0.2)
     return sock
+
+
+def _open(sock: socket.socket) -> bool:
+    """The peer has not closed ``sock`` (no end-of-stream waiting in it)."""
+    try:
+        readable, _, _ = select.select([sock], [], [], 0)
+        return not (readable and sock.recv(1, socket.MSG_PEEK) == b"")
+    except OSError:
+        return False
 
 
 def _frame_bytes(frame: dict) -> bytes:
@@ -365,15 +377,33 @@ class JakaSimController:
                 on_client(conn)
 
     def _new_command_client(self, conn: socket.socket) -> None:
-        if self._client is not None:  # the newer client replaces the former
-            self._client.close()
+        if self._client is not None and _open(self._client):  # one commanding client at a time: a second is refused
+            close_socket(conn)
+            return
+        close_socket(self._client)  # one that has just closed its end
         self._client = conn
         threading.Thread(target=self._command_session, args=(conn,), daemon=True).start()
+
+    def close_command_client(self) -> None:
+        """Close the commanding client's connection only (the state stream goes on), as a real
+        controller does when another client takes its command port."""
+        with self._clients_lock:
+            close_socket(self._client)
+            self._client = None
 
     def _serve_commands(self) -> None:
         self._accept(self._command_sock, self._new_command_client)
 
     def _command_session(self, conn: socket.socket) -> None:
+        try:
+            self._serve_client(conn)
+        finally:
+            with self._clients_lock:
+                if self._client is conn:  # gone: the port is free for the next client
+                    close_socket(conn)
+                    self._client = None
+
+    def _serve_client(self, conn: socket.socket) -> None:
         stream = jp.JsonStream()
         conn.settimeout(0.2)
         while not self._stop.is_set():
@@ -413,6 +443,14 @@ class JakaSimController:
         run_at_rate(self.state_period_s, self._stop, self._send_state)
 
 
+def exposure_warning(host: str) -> str | None:
+    """A warning when ``host`` serves beyond this machine (the protocol has no authentication), else None."""
+    if host in ("127.0.0.1", "localhost", "::1"):
+        return None
+    return (f"skelwam-sim-jaka: serving on {host}: JAKA's TCP/IP protocol has no authentication, so anyone who "
+            "reaches these ports can power on and move the arm; serve on 127.0.0.1 unless the network is yours alone")
+
+
 def main(argv: list[str] | None = None) -> None:
     """``skelwam-sim-jaka``: serve a simulated JAKA mini2 until interrupted; prints its ports as JSON."""
     import argparse
@@ -431,6 +469,9 @@ def main(argv: list[str] | None = None) -> None:
                         help="a simulated operator holds the free-drive button while the arm is enabled and not "
                              "servoing, until it is disabled after teaching (one drag-teaching session)")
     args = parser.parse_args(argv)
+    warning = exposure_warning(args.host)
+    if warning:
+        print(warning, file=sys.stderr, flush=True)
     calibration = None
     if args.calibration:
         from ...vision import load_calibration

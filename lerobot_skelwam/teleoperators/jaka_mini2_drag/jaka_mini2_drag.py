@@ -5,7 +5,7 @@ so ``lerobot-record`` records demonstrations whose actions are the measured join
 from __future__ import annotations
 
 from lerobot.teleoperators import Teleoperator
-from lerobot.utils.errors import DeviceNotConnectedError
+from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnectedError
 
 from ...embodiments import load_embodiment
 from ...robots.jaka_mini2.jaka_client import JakaClient
@@ -48,6 +48,8 @@ class JakaMini2Drag(Teleoperator):
         """Nothing to configure: drag mode is the robot's (``--robot.drag_teach=true``)."""
 
     def connect(self, calibrate: bool = True) -> None:
+        if self.client is not None:
+            raise DeviceAlreadyConnectedError(f"{self} is already connected")
         c = self.config
         self.client = JakaClient(c.host, state_port=c.state_port, dof=len(self.keys) - 1, timeout_s=c.timeout_s, command=False)
         self.client.connect()
