@@ -231,22 +231,23 @@ class LiberoCross10Env(gym.Env):
             control_freq=self.control_freq,
             hard_reset=self.hard_reset,
         )
-        robot_config = env.env.robot_configs[0]
+        # the robot's controller and initial joints: in robot_configs, from which a hard reset rebuilds the
+        # robot, and on the robot built already, whose every reset loads its controller anew (no rebuild here)
+        robot_config, robot = env.env.robot_configs[0], env.env.robots[0]
         if not self.osc:
             osc = osc_pose_config()
             # eef on a target arm: OSC's stiffness and damping, so a joint goal is followed as OSC follows its pose goal
             kp, damping = (osc["kp"], osc["damping_ratio"]) if self.action_type == "eef" else (JOINT_KP, 1.0)
-            robot_config["controller_config"].update(input_max=_IDENTITY_SCALE, input_min=-_IDENTITY_SCALE, output_max=_IDENTITY_SCALE,
-                                                     output_min=-_IDENTITY_SCALE, kp=kp, damping_ratio=damping)
+            gains = dict(input_max=_IDENTITY_SCALE, input_min=-_IDENTITY_SCALE, output_max=_IDENTITY_SCALE,
+                         output_min=-_IDENTITY_SCALE, kp=kp, damping_ratio=damping)
+            robot_config["controller_config"].update(gains)
+            robot.controller_config.update(gains)
         if not self.is_source:
-            robot_config["initial_qpos"] = self.embodiment.kinematic_joint_positions(initial_configuration(self.robot)).numpy()
+            robot_config["initial_qpos"] = robot.init_qpos = \
+                self.embodiment.kinematic_joint_positions(initial_configuration(self.robot)).numpy()
         n = len(self.embodiment.kinematic_joint_names)
-        if n != len(env.env.robots[0].robot_joints):
-            raise RuntimeError(f"{self.robot}: robosuite arm has {len(env.env.robots[0].robot_joints)} joints, the embodiment {n}")
-        # robots (and their controllers) are built from robot_configs only on a hard reset: rebuild once
-        env.env.hard_reset = True
-        env.reset()
-        env.env.hard_reset = self.hard_reset
+        if n != len(robot.robot_joints):
+            raise RuntimeError(f"{self.robot}: robosuite arm has {len(robot.robot_joints)} joints, the embodiment {n}")
         self._env = env
 
     def _reset_sim(self) -> None:
