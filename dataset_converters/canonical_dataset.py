@@ -221,7 +221,7 @@ class _StopSignals:
 
 
 @contextmanager
-def suspend_on_interrupt():
+def stop_between_episodes():
     """The writing of a conversion: Ctrl-C or SIGTERM (``kill``, a job scheduler's stop) inside the
     block never cuts an episode's write in two (see ``_StopSignals``): it stops the conversion after
     the episode being written, and ``resume=True`` continues it. Main thread only."""

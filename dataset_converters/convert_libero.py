@@ -51,7 +51,7 @@ from .canonical_dataset import (
     image_feature,
     next_state_actions,
     push,
-    suspend_on_interrupt,
+    stop_between_episodes,
     validation_order,
 )
 from .libero_hdf5 import DemoFileError, open_demo_file, read_demo
@@ -194,7 +194,7 @@ def convert(paths: list[Path], output_dir: Path, repo_id: str = "local/skelwam_l
     }
     envs: dict[str, LiberoCross10Env] = {}
     try:
-        with suspend_on_interrupt():
+        with stop_between_episodes():
             todo = [k for k in order if any(k not in w.done for w in writers.values())]
             for key in tqdm(todo, desc="converting LIBERO demos", unit="demo", disable=not progress):
                 task = sources[key].task

@@ -36,7 +36,7 @@ from .canonical_dataset import (
     dataset_card_text,
     next_state_actions,
     push,
-    suspend_on_interrupt,
+    stop_between_episodes,
     validation_order,
 )
 
@@ -97,7 +97,7 @@ def convert(repo_id: str, root: Path, robot: str, output_dir: Path, out_repo_id:
     episodes = {str(i): (int(e["dataset_from_index"]), int(e["dataset_to_index"])) for i, e in enumerate(source.meta.episodes)}
     order, n_train = validation_order({"all": list(episodes)}, val_fraction)
     writer = AtomicDatasetWriter(out_repo_id or f"{repo_id}_canonical", output_dir, source.fps, canonical_features(image_size), resume)
-    with suspend_on_interrupt():
+    with stop_between_episodes():
         for key in tqdm([k for k in order if k not in writer.done], desc="converting teleoperation", unit="episode", disable=not progress):
             writer.add_episode(key, _episode_frames(source, episodes[key], embodiment, cell, views, joints, jaw_index))
     return writer.finish(n_train, card_text(embodiment.display_name), TAGS)
