@@ -27,7 +27,7 @@ import numpy as np
 from lerobot_skelwam.dataset_metadata import write_dataset_metadata
 from lerobot_skelwam.exceptions import SkelWAMError
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW
-from lerobot_skelwam.skeleton.canonical_state import STATE_DIM, STATE_NAMES
+from lerobot_skelwam.skeleton.canonical_state import SKELETON_DEFINITION, STATE_DIM, STATE_NAMES
 
 CONVERTER_VERSION = "0.1.0"
 EPISODES_DIR = "episodes"  # <root>.partial/episodes/<n>: one finished one-episode dataset each
@@ -72,12 +72,6 @@ def validation_order(keys_by_group: dict[str, list[str]], fraction: float) -> tu
         train += keys[: len(keys) - n_val]
         val += keys[len(keys) - n_val :]
     return train + val, len(train)
-
-
-SKELETON_DEFINITION = (
-    "the 25-D canonical state z: five centerline offsets to the TCP divided by the centerline length L "
-    "(15, task-frame axes), the TCP position in the task frame (3), the TCP rotation in the task frame as a "
-    "6-D rotation (6, its first two columns) and the jaw command (1: +1 open, -1 closed).")
 
 
 def dataset_card_text(source_robot: str, converter: str, views: str, extra: str = "") -> str:

@@ -154,8 +154,8 @@ def jaw_commands(actions: np.ndarray) -> np.ndarray:
 def replay(env: LiberoCross10Env, source: SourceDemo) -> tuple[list[dict], list[dict]]:
     """Canonical and native frames of one demo, replayed in ``env`` (LIBERO's Panda in its task)."""
     demo = read_demo(source.path, source.name)
-    env.trial = demo.init_state_index or 0
-    env.reset(seed=demo.scene_seed)  # the fixture layout the demo was recorded in
+    # the fixture layout the demo was recorded in
+    env.reset(seed=demo.scene_seed, options={"trial": demo.init_state_index or 0})
     jaw = jaw_commands(demo.actions)
     joints = torch.as_tensor(demo.obs["joint_states"], dtype=torch.float64)
     z = env.embodiment.canonical_state(joints, torch.as_tensor(jaw), env.task_frame, env.T_world_base).numpy().astype(np.float32)

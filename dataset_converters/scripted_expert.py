@@ -252,9 +252,8 @@ class ScriptedExpert:
         """Run paired trial ``trial`` (in a sampled scene: the scene of seed ``SAMPLED_SCENE_SEED + trial``);
         returns success and the recorded demo (states before each action)."""
         env = self.env
-        env.trial = trial
         sampled = env.scene_source == "sampled"
-        _, info = env.reset(seed=SAMPLED_SCENE_SEED + trial if sampled else None)
+        _, info = env.reset(seed=SAMPLED_SCENE_SEED + trial if sampled else None, options={"trial": trial})
         waypoints = self.plan()
         max_steps = max_steps or self.task.episode_length
         out = {k: [] for k in ("states", "actions", "joint_states", "gripper_states", "ee_pos", "ee_ori")}

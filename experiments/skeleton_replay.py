@@ -99,8 +99,8 @@ def replay_arm(robot: str, task_key: str, demos: list[tuple[np.ndarray, np.ndarr
     trials = []
     try:
         for actions, first_state, paired in demos:
-            trial = env.trial = paired["init_state_index"]
-            obs, _ = env.reset(seed=paired["scene_seed"])
+            trial = paired["init_state_index"]
+            obs, _ = env.reset(seed=paired["scene_seed"], options={"trial": trial})
             start_gap = float(np.abs(obs["skeleton_state"][TRACK] - first_state[TRACK]).max())
             start_turn = float(rotation_angle_between(*(rot6d_to_matrix(torch.as_tensor(s[ROTATION], dtype=torch.float64))
                                                         for s in (obs["skeleton_state"], first_state))))

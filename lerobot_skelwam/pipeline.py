@@ -12,8 +12,9 @@ Every stage writes into ``--output-dir`` and is skipped when its artefact is alr
 rerun continues where a run stopped; ``--stages`` runs some of them alone. Stages: demos (HDF5 and
 success report per task), dataset (``dataset/canonical`` and its native sibling), train
 (``train/<method>/stage_a|b/checkpoints/last/pretrained_model``), eval (``eval/results.jsonl`` and
-each cell's ``eval_info.json``), report (``report/``), hub (``hub/dataset``, ``hub/policy``:
-exactly the folders uploaded, with their cards; uploaded unless ``--hub-dry-run``).
+each cell's ``eval_info.json``), report (``report/``), hub (the dataset and the SkelWAM checkpoint pushed
+with LeRobot's ``push_to_hub`` and ``push_model_to_hub``; ``--hub-dry-run`` writes the same files, cards
+included, to ``hub/dataset`` and ``hub/policy`` instead: ``lerobot_skelwam.hub``).
 
 LeRobot's CLIs run with ``HF_HUB_OFFLINE=1`` unless it is set (the paper-size preset downloads its
 frozen components: set ``HF_HUB_OFFLINE=0``).
@@ -340,13 +341,15 @@ class Pipeline:
                 f"of each task, on {self.c.robots}.\n")
 
     def stage_hub(self) -> None:
-        from .hub_cards import stage_uploads, upload
+        from .hub import HubRelease
 
-        folders = stage_uploads(self, self.paths["hub"])
+        release = HubRelease(self.c.hub_prefix, self.paths["dataset"], self.checkpoint("skelwam"), self.checkpoint("skelwam", "a"),
+                             self.paths["report"], self.c.tasks)
         if self.c.hub_dry_run:
-            print(f"[hub] dry run: the uploads are staged in {self.paths['hub']}")
+            release.stage(self.paths["hub"])
+            print(f"[hub] dry run: what would be uploaded is staged in {self.paths['hub']}")
             return
-        upload(folders)
+        release.push()
 
 
 def _parser() -> argparse.ArgumentParser:

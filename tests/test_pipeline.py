@@ -8,7 +8,7 @@ import pytest
 import torch
 from safetensors import safe_open
 
-from lerobot_skelwam.hub_cards import repo_ids
+from lerobot_skelwam.hub import EVAL_REPORT, repo_ids
 from lerobot_skelwam.pipeline import CHECKPOINT, main, steps_done
 
 ARGS = ["--demos", "2", "--steps-a", "4", "--steps-b", "4", "--batch-size", "2", "--robots", "ur5e", "--trials", "1",
@@ -17,8 +17,53 @@ ARGS = ["--demos", "2", "--steps-a", "4", "--steps-b", "4", "--batch-size", "2",
 METHODS = ("diffusion", "skelwam", "skelwam_wo_v")
 
 
+class RecordingHub:
+    """Stands in for huggingface.co, which this machine cannot reach: the Hub client's repo, upload and
+    tag calls land in ``root/<repo id>`` (upload patterns applied as the client applies them)."""
+
+    def __init__(self, root, monkeypatch):
+        import huggingface_hub.repocard
+        from huggingface_hub import HfApi, RepoCard
+
+        self.root, self.tags = root, {}
+        monkeypatch.setattr(HfApi, "create_repo", lambda api, repo_id, **_: self._url(repo_id))
+        monkeypatch.setattr(HfApi, "upload_folder", lambda api, **kw: self._folder(**kw))
+        monkeypatch.setattr(HfApi, "upload_file", lambda api, **kw: self._file(**kw))
+        monkeypatch.setattr(huggingface_hub.repocard, "upload_file", lambda **kw: self._file(**kw))
+        monkeypatch.setattr(HfApi, "create_tag", lambda api, repo_id, tag, **_: self.tags.setdefault(repo_id, []).append(tag))
+        monkeypatch.setattr(HfApi, "delete_tag", lambda api, repo_id, tag, **_: None)
+        monkeypatch.setattr(RepoCard, "validate", lambda card, repo_type=None: None)  # a POST to the Hub's YAML checker
+
+    def _url(self, repo_id):
+        from huggingface_hub.hf_api import RepoUrl
+
+        return RepoUrl(f"https://huggingface.co/{repo_id}")
+
+    def _folder(self, repo_id, folder_path, path_in_repo=None, allow_patterns=None, ignore_patterns=None, **_):
+        import shutil
+        from pathlib import Path
+
+        from huggingface_hub.utils import filter_repo_objects
+
+        folder = Path(folder_path)
+        files = [p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()]
+        for name in filter_repo_objects(files, allow_patterns=allow_patterns, ignore_patterns=ignore_patterns):
+            target = self.root / repo_id / (path_in_repo or "") / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(folder / name, target)
+        return type("CommitInfo", (), {"repo_url": self._url(repo_id)})()
+
+    def _file(self, path_or_fileobj, path_in_repo, repo_id, **_):
+        from pathlib import Path
+
+        target = self.root / repo_id / path_in_repo
+        target.parent.mkdir(parents=True, exist_ok=True)
+        data = path_or_fileobj if isinstance(path_or_fileobj, bytes) else Path(path_or_fileobj).read_bytes()
+        target.write_bytes(data)
+
+
 @pytest.mark.slow
-def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys):
+def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys, monkeypatch):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     out = tmp_path / "demo"
@@ -72,17 +117,26 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys):
     data = (out / "report" / "report.md").read_text().split("## Data")[1]
     assert "placement samplers drew" in data and "no evaluated trial is a training scene" in data and "paired trials 0-0" in data
 
-    # the staged Hub uploads: the dataset as converted, the checkpoint with its model card
+    # the Hub: pushed through LeRobot's push_to_hub / push_model_to_hub (to a stand-in Hub), and a dry run
+    # writes the same files: the dataset as converted, the checkpoint with LeRobot's model card and SkelWAM's section
     dataset_repo, policy_repo = repo_ids("tester/skelwam_demo")
-    hub = out / "hub"
-    assert (hub / "dataset" / "meta" / "info.json").read_text() == (out / "dataset" / "canonical" / "meta" / "info.json").read_text()
-    assert "Skeleton definition" in (hub / "dataset" / "README.md").read_text()
-    assert (hub / "policy" / "model.safetensors").read_bytes() == (stage_b / "model.safetensors").read_bytes()
-    card = (hub / "policy" / "README.md").read_text()
-    for text in ("library_name: lerobot", f"- {dataset_repo}", f"# {policy_repo}", "Skeleton definition", "25-D canonical state",
-                 "Source robot:** Franka", "Stage A:** 4 steps", "Stage B:** 4 steps", "Zero-shot success per target",
-                 "| skelwam |"):
-        assert text in card, text
+    hub = RecordingHub(tmp_path / "hub", monkeypatch)
+    main(["--output-dir", str(out), *(a for a in ARGS if a != "--hub-dry-run"), "--stages", "hub"])
+    pushed_dataset, pushed_policy = hub.root / dataset_repo, hub.root / policy_repo
+    assert hub.tags == {dataset_repo: ["v3.0"]}
+    for dataset, policy in ((pushed_dataset, pushed_policy), (out / "hub" / "dataset", out / "hub" / "policy")):
+        assert (dataset / "meta" / "info.json").read_text() == (out / "dataset" / "canonical" / "meta" / "info.json").read_text()
+        assert "Skeleton definition" in (dataset / "README.md").read_text()
+        assert (policy / "model.safetensors").read_bytes() == (stage_b / "model.safetensors").read_bytes()
+        assert {"config.json", "train_config.json", "policy_preprocessor.json", "policy_postprocessor.json", EVAL_REPORT} <= {
+            p.name for p in policy.iterdir()}
+        card = (policy / "README.md").read_text()
+        for text in ("library_name: lerobot", f"datasets: {dataset_repo}", "# Model Card for skelwam", "## SkelWAM",
+                     "25-D canonical state", "Source robot:** Franka", "Stage A:** 4 steps", "Stage B:** 4 steps",
+                     "### Zero-shot success per target", "| skelwam |", "| Training steps | 4 |"):
+            assert text in card, text
+        assert "No evaluation results have been provided" not in card
+    assert {p.name for p in (out / "hub" / "policy").iterdir()} == {p.name for p in pushed_policy.iterdir()}
 
     # a rerun finds every stage done (the staged uploads are cheap and staged again)
     before = (stage_b / "model.safetensors").stat().st_mtime_ns

@@ -16,6 +16,7 @@ import torch
 
 from ..embodiments import ContinuumEmbodiment
 from ..embodiments.pcc_model import closed_form_kinematics
+from ..skeleton.rotation import angle_between
 from .base import Decoder
 from .target import SkeletonTarget
 
@@ -24,10 +25,6 @@ _MAX_COORDINATE_STEP = 0.1  # radians per iteration
 _STAGNATION = 1e-3  # stop when an iteration lowers the cost by less than this fraction
 _POLISH = 1e-4
 _INTERIOR = slice(1, 5)
-
-
-def _angle(R_goal: np.ndarray, R: np.ndarray) -> float:
-    return float(np.arccos(np.clip((np.trace(R_goal.T @ R) - 1.0) / 2.0, -1.0, 1.0)))
 
 
 class PCCDecoder(Decoder):
@@ -98,7 +95,7 @@ class PCCDecoder(Decoder):
                 if previous_cost - cost < _STAGNATION * cost:  # the weighted optimum (or a limit) is reached
                     tcp_there = (
                         np.linalg.norm(K[0, 0:3] - goal[0]) < c.converge_position
-                        and _angle(goal[1], K[0, 3:12].reshape(3, 3)) < c.converge_orientation
+                        and angle_between(goal[1], K[0, 3:12].reshape(3, 3)) < c.converge_orientation
                     )
                     if tcp_there or soft < 1.0:
                         break
@@ -118,7 +115,7 @@ class PCCDecoder(Decoder):
     def _errors(self, target: SkeletonTarget, x):
         k = self._evaluate(x.numpy())[0]
         pos = float(np.linalg.norm(k[0:3] - target.p_base_tcp.numpy()))
-        ori = _angle(target.R_base_tcp.numpy(), k[3:12].reshape(3, 3))
+        ori = angle_between(target.R_base_tcp.numpy(), k[3:12].reshape(3, 3))
         residual = None
         if target.points_base is not None:
             d = k[12:24].reshape(4, 3) - target.points_base[_INTERIOR].numpy()

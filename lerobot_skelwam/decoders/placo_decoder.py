@@ -10,24 +10,18 @@ halved, and at a singularity the TCP task falls back to a dominant soft weight.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import placo
 import torch
 
 from ..embodiments.model import SITE_TCP, sample_site
 from ..skeleton.centerline import NUM_CENTERLINE_SAMPLES
+from ..skeleton.rotation import angle_between, rotate_towards
 from .base import Decoder
 from .target import SkeletonTarget
 
 _INTERIOR = range(1, NUM_CENTERLINE_SAMPLES - 1)
 _SOFT_TCP_WEIGHT = 1e3
-
-
-def _rotation_error(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    cos = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
-    return float(math.acos(min(1.0, max(-1.0, cos))))
 
 
 def _limited_goal(T_cur: np.ndarray, p_goal: np.ndarray, R_goal: np.ndarray, max_p: float, max_r: float) -> np.ndarray:
@@ -36,19 +30,7 @@ def _limited_goal(T_cur: np.ndarray, p_goal: np.ndarray, R_goal: np.ndarray, max
     d = p_goal - T_cur[:3, 3]
     n = np.linalg.norm(d)
     T[:3, 3] = T_cur[:3, 3] + (d * (max_p / n) if n > max_p else d)
-    R_rel = T_cur[:3, :3].T @ R_goal
-    angle = _rotation_error(T_cur[:3, :3], R_goal)
-    if angle > max_r:
-        # slerp on the relative rotation's axis
-        w = np.array([R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1]])
-        axis = w / max(np.linalg.norm(w), 1e-12)
-        if np.linalg.norm(w) < 1e-9:  # 180 degrees: any axis orthogonal to the rotation works
-            axis = np.linalg.svd(R_rel - np.eye(3))[2][-1]
-        K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-        R_step = np.eye(3) + math.sin(max_r) * K + (1 - math.cos(max_r)) * K @ K
-        T[:3, :3] = T_cur[:3, :3] @ R_step
-    else:
-        T[:3, :3] = R_goal
+    T[:3, :3] = rotate_towards(T_cur[:3, :3], R_goal, max_r)
     return T
 
 
@@ -127,7 +109,7 @@ class PlacoDecoder(Decoder):
             T_new = self.robot.get_T_world_frame(SITE_TCP)
             converged_tcp = (
                 np.linalg.norm(T_new[:3, 3] - p_goal) < c.converge_position
-                and _rotation_error(T_new[:3, :3], R_goal) < c.converge_orientation
+                and angle_between(T_new[:3, :3], R_goal) < c.converge_orientation
             )
             if converged_tcp and update < c.converge_update:
                 break
@@ -142,7 +124,7 @@ class PlacoDecoder(Decoder):
         self._set_configuration(x.numpy())
         T = self.robot.get_T_world_frame(SITE_TCP)
         pos = float(np.linalg.norm(T[:3, 3] - target.p_base_tcp.numpy()))
-        ori = _rotation_error(T[:3, :3], target.R_base_tcp.numpy())
+        ori = angle_between(T[:3, :3], target.R_base_tcp.numpy())
         residual = None
         if target.points_base is not None:
             d = [self._sample_position(i) - target.points_base[i].numpy() for i in _INTERIOR]

@@ -7,7 +7,7 @@ Scenes: paired trial j loads LIBERO init state j. The Panda starts from it whole
 as in LeRobot's ``libero`` env; a target arm takes its objects and starts with its TCP where the
 Panda's TCP is (``libero_robots.start_configuration``). Fixtures are placed as LIBERO places them
 after ``env.seed(seed)`` with the reset's ``seed`` (default ``SCENE_SEED + j``), the same for every arm
-(``libero_scene``).
+(``libero_scene``). A reset with a seed the env has seen repeats that trial (``_take_trial``).
 
 Action interfaces (``action_type``):
 - ``native``: arm coordinates (dof: joints, PCC parameters for the continuum arm) then the jaw
@@ -124,7 +124,8 @@ class LiberoCross10Env(gym.Env):
     """One embodiment (``robot``, a registry name) in one LIBERO-Cross10 task.
 
     Args:
-        trial: paired-trial index of the first episode; each reset advances it by ``trial_stride``.
+        trial: paired-trial index of the first episode; each reset with a new (or no) seed advances it
+            by ``trial_stride``; a seed used before repeats its trial, ``options={"trial": j}`` picks one.
         observation_mode: ``canonical``, ``native`` or ``both`` (see the module docstring).
         observation_height, observation_width: camera image size (pixels); ``cameras=False`` renders none.
         hard_reset: LIBERO rebuilds the scene on every reset (its default); False only restores the state.
@@ -172,6 +173,7 @@ class LiberoCross10Env(gym.Env):
         self.robot, self.cross10_task, self.action_type = robot, task, action_type
         self.task = task.key  # LeRobot reads ``task`` and ``task_description`` from every sub-env
         self.trial, self.trial_stride = trial, trial_stride
+        self._seed_trials: dict[int, int] = {}  # seed -> the paired trial its first reset took
         self.cameras, self.num_steps_wait, self.control_freq = cameras, num_steps_wait, control_freq
         self.observation_height, self.observation_width = observation_height, observation_width
         self.camera_name_mapping = camera_name_mapping or DEFAULT_CAMERA_MAPPING
@@ -390,20 +392,19 @@ class LiberoCross10Env(gym.Env):
         return base_pose_in_world(self.sim.data._data, root)
 
     # ---- gym API ---------------------------------------------------------------------------
-    def reset(self, seed=None, **kwargs):
-        """Paired trial ``self.trial`` (then advanced by ``trial_stride``); ``seed`` seeds LIBERO's fixture
-        placement as LeRobot's ``libero`` env does (``env.seed(seed)``), default ``SCENE_SEED + trial``."""
+    def reset(self, seed=None, options=None):
+        """One paired trial (``_take_trial``). ``seed`` seeds LIBERO's fixture placement as LeRobot's
+        ``libero`` env does (``env.seed(seed)``), default ``SCENE_SEED + trial``; info gives both."""
         self._ensure_env()
         super().reset(seed=seed)
-        index = init_state_index(self.trial)
+        self.current_trial = self._take_trial(seed, options)
+        index = init_state_index(self.current_trial)
         scene_seed = SCENE_SEED + index if seed is None else int(seed)
         np.random.seed(scene_seed)  # LIBERO's env.seed: its reset samples from NumPy's global generator
         self._reset_sim()
         place_fixtures(self.scene, scene_seed)
         self._sim_qpos, self._sim_qvel = self._joint_addresses(self.embodiment.kinematic_joint_names)
         self._x_measured = self._x_previous = None
-        self.current_trial = self.trial
-        self.trial += self.trial_stride
         # a sampled scene: the objects where LIBERO's reset just placed them (NumPy's generator, seeded above)
         init_state = self.sim.get_state().flatten() if self.scene_source == "sampled" else np.asarray(self._init_states[index])
         with self._libero_controller():
@@ -425,6 +426,24 @@ class LiberoCross10Env(gym.Env):
         self._steps = self._env_steps = 0
         self._resets += 1
         return self._observation(), {"is_success": False, "trial": self.current_trial, "seed": scene_seed}
+
+    def _take_trial(self, seed, options) -> int:
+        """The paired trial a reset starts: ``options["trial"]`` when given; else the trial an earlier reset
+        of this env with the same ``seed`` took, so that a seeded reset is reproducible; else the next in
+        the paired order (``self.trial``, then advanced by ``trial_stride``, as LeRobot's ``libero`` env
+        advances ``init_state_id``: ``lerobot-eval`` seeds every reset with a new seed)."""
+        trial = (options or {}).get("trial")
+        if trial is not None:
+            if isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) or trial < 0:
+                raise ValueError(f"options['trial'] must be a paired-trial index (an int >= 0), got {trial!r}")
+            trial = int(trial)
+        elif seed is not None and int(seed) in self._seed_trials:
+            return self._seed_trials[int(seed)]
+        else:
+            trial, self.trial = self.trial, self.trial + self.trial_stride
+        if seed is not None:
+            self._seed_trials[int(seed)] = trial
+        return trial
 
     @contextlib.contextmanager
     def _libero_controller(self):

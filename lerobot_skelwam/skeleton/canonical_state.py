@@ -26,6 +26,11 @@ TCP_POSITION = slice(15, 18)
 ROTATION = slice(18, 24)
 JAW = 24
 JAW_OPEN, JAW_CLOSED = 1.0, -1.0
+#: z in words, for dataset and model cards
+SKELETON_DEFINITION = (
+    "the 25-D canonical state z: five centerline offsets to the TCP divided by the centerline length L "
+    "(15, task-frame axes), the TCP position in the task frame (3), the TCP rotation in the task frame as a "
+    "6-D rotation (6, its first two columns) and the jaw command (1: +1 open, -1 closed).")
 
 
 def jaw_state(command: float, current: float) -> float:

@@ -1,13 +1,18 @@
 """Continuous 6-D rotation representation (Zhou et al., CVPR 2019) and small SO(3) helpers.
 
 rho(R) is the first two columns of R, flattened column by column: [R[:, 0], R[:, 1]] in R^6.
-The inverse re-orthonormalises by Gram-Schmidt. All functions are batched over leading dims
-and differentiable.
+The inverse re-orthonormalises by Gram-Schmidt. The torch functions are batched over leading dims
+and differentiable; ``angle_between`` and ``rotate_towards`` are their NumPy twins for one pair of
+3x3 matrices, for the decoders' per-iteration checks.
 """
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import torch
+from scipy.spatial.transform import Rotation
 
 
 def matrix_to_rot6d(R: torch.Tensor) -> torch.Tensor:
@@ -50,3 +55,21 @@ def rotation_angle_between(R_a: torch.Tensor, R_b: torch.Tensor) -> torch.Tensor
     )
     sin = skew_part.norm(dim=-1) / 2.0
     return torch.atan2(sin, cos)
+
+
+def angle_between(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    """Geodesic angle (radians) between two (3, 3) rotation matrices, as ``rotation_angle_between``:
+    about 5 us a pair, where torch or SciPy take about 90 us."""
+    R_rel = R_a.T @ R_b
+    sin = math.hypot(R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1]) / 2.0
+    return math.atan2(sin, (np.trace(R_rel) - 1.0) / 2.0)
+
+
+def rotate_towards(R_from: np.ndarray, R_to: np.ndarray, max_angle: float) -> np.ndarray:
+    """``R_from`` turned along the geodesic towards ``R_to`` by at most ``max_angle`` radians ((3, 3);
+    a half turn's axis is the one SciPy's rotation vector picks)."""
+    rotvec = Rotation.from_matrix(R_from.T @ R_to).as_rotvec()
+    angle = float(np.linalg.norm(rotvec))
+    if angle <= max_angle:
+        return R_to.copy()
+    return R_from @ Rotation.from_rotvec(rotvec * (max_angle / angle)).as_matrix()

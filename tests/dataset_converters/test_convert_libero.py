@@ -92,8 +92,7 @@ def test_canonical_views_hold_no_robot_pixels(converted):
     demo = read_demo(demos, "demo_0")
     env = LiberoCross10Env("panda", select_tasks(TASK)[0], action_type="eef", observation_mode="both",
                            observation_height=SIZE, observation_width=SIZE, hard_reset=False)
-    env.trial = demo.init_state_index
-    env.reset()
+    env.reset(options={"trial": demo.init_state_index})
     views, data = env._ensure_views(), env.sim.data._data
     for t in (10, len(demo) // 2):
         env.set_sim_state(demo.states[t], 1.0)

@@ -72,8 +72,7 @@ def test_a_sampled_scene_is_no_evaluation_trial_is_reproducible_and_solved():
         trials = LiberoCross10Env("panda", select_tasks("cross_spatial_0")[0], cameras=False, hard_reset=False)
         try:
             for trial in range(TRIALS_PER_TASK):
-                trials.trial = trial
-                trials.reset()
+                trials.reset(options={"trial": trial})
                 assert np.abs(_object_positions(trials) - sampled).max() > 0.01, f"the sampled scene is trial {trial}'s"
         finally:
             trials.close()

@@ -215,24 +215,46 @@ def _object_qpos(env):
     return objects | fixtures
 
 
-def test_success_predicate_bowl_on_plate():
-    env = _env("ur5e", "cross_goal_8")
-    try:
-        env.reset()
-        assert not env._env.check_success()
-        model, data = env.sim.model._model, env.sim.data._data
-        bowl = next(model.joint(j) for j in range(model.njnt) if "bowl" in model.joint(j).name and model.jnt_type[j] == 0)
-        plate = next(model.body(b) for b in range(model.nbody) if model.body(b).name.startswith("plate"))
-        adr = model.jnt_qposadr[bowl.id]
-        data.qpos[adr : adr + 3] = data.xpos[plate.id] + [0, 0, 0.03]
-        data.qpos[adr + 3 : adr + 7] = [1, 0, 0, 0]
-        env.sim.forward()
-        hold = np.concatenate([env.measured_configuration().numpy(), [1.0]])
-        for _ in range(15):
-            _, reward, terminated, _, info = env.step(hold)
-        assert info["is_success"] and terminated and reward == 1.0
-    finally:
-        env.close()
+@pytest.fixture(scope="module")
+def ur5e_goal_8():
+    env = _env("ur5e", "cross_goal_8", num_steps_wait=0)
+    yield env
+    env.close()
+
+
+def test_success_predicate_bowl_on_plate(ur5e_goal_8):
+    env = ur5e_goal_8
+    env.reset()
+    assert not env._env.check_success()
+    model, data = env.sim.model._model, env.sim.data._data
+    bowl = next(model.joint(j) for j in range(model.njnt) if "bowl" in model.joint(j).name and model.jnt_type[j] == 0)
+    plate = next(model.body(b) for b in range(model.nbody) if model.body(b).name.startswith("plate"))
+    adr = model.jnt_qposadr[bowl.id]
+    data.qpos[adr : adr + 3] = data.xpos[plate.id] + [0, 0, 0.03]
+    data.qpos[adr + 3 : adr + 7] = [1, 0, 0, 0]
+    env.sim.forward()
+    hold = np.concatenate([env.measured_configuration().numpy(), [1.0]])
+    for _ in range(15):
+        _, reward, terminated, _, info = env.step(hold)
+    assert info["is_success"] and terminated and reward == 1.0
+
+
+def test_a_seeded_reset_is_reproducible_and_new_seeds_keep_the_paired_order(ur5e_goal_8):
+    """A seed this env has seen repeats its reset exactly (trial, objects, fixtures, arm); new seeds, as
+    ``lerobot-eval`` gives every reset, take the paired trials in order; ``options`` picks a trial."""
+    env = ur5e_goal_8
+    obs, info = env.reset(seed=11)
+    first, scene = info["trial"], _object_qpos(env)
+    assert [env.reset(seed=s)[1]["trial"] for s in (12, 13)] == [first + 1, first + 2]
+    moved = _object_qpos(env)
+    again, info_again = env.reset(seed=11)
+    assert info_again == info
+    assert max(np.abs(_object_qpos(env)[k] - scene[k]).max() for k in scene) < 1e-12
+    assert max(np.abs(moved[k] - scene[k]).max() for k in scene) > 0.01  # the trials' scenes differ
+    assert np.abs(again["skeleton_state"] - obs["skeleton_state"]).max() < 1e-12  # MuJoCo's warm start: 1e-16
+    assert env.reset()[1]["trial"] == first + 3 and env.reset(options={"trial": 7})[1]["trial"] == 7
+    with pytest.raises(ValueError, match="paired-trial index"):
+        env.reset(options={"trial": -1})
 
 
 def test_skeleton_states_hold_and_move_the_tcp_through_the_decoder():

@@ -1,7 +1,8 @@
+import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from lerobot_skelwam.skeleton import matrix_to_rot6d, rot6d_to_matrix, rotation_angle_between
+from lerobot_skelwam.skeleton import angle_between, matrix_to_rot6d, rot6d_to_matrix, rotate_towards, rotation_angle_between
 
 
 def test_rot6d_round_trip_is_exact_to_1e6():
@@ -26,3 +27,20 @@ def test_rotation_angle_between_matches_scipy():
     expected = (a.inv() * b).magnitude()
     got = rotation_angle_between(torch.from_numpy(a.as_matrix()), torch.from_numpy(b.as_matrix()))
     assert torch.allclose(got, torch.from_numpy(expected), atol=1e-9)
+
+
+def test_the_numpy_twins_agree_with_scipy_near_identity_and_at_a_half_turn():
+    """``angle_between`` is ``rotation_angle_between`` on one pair; ``rotate_towards`` turns along the
+    geodesic by exactly the bound (the rest of the way is left), a half turn included."""
+    a, b = Rotation.random(50, random_state=4), Rotation.random(50, random_state=5)
+    pairs = [(a[i], b[i]) for i in range(50)] + [(a[0], a[0] * Rotation.from_rotvec([1e-7, 0, 0])),
+                                                (a[1], a[1] * Rotation.from_rotvec([0, np.pi, 0]))]
+    for ra, rb in pairs:
+        Ra, Rb = ra.as_matrix(), rb.as_matrix()
+        total = (ra.inv() * rb).magnitude()
+        assert abs(angle_between(Ra, Rb) - total) < 1e-9
+        step = rotate_towards(Ra, Rb, 0.1)
+        if total <= 0.1:
+            assert np.array_equal(step, Rb)
+        else:
+            assert abs(angle_between(Ra, step) - 0.1) < 1e-9 and abs(angle_between(step, Rb) - (total - 0.1)) < 1e-9

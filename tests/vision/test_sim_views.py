@@ -221,8 +221,7 @@ def test_fast_profile_renders_the_scene_within_grey_levels_of_libero_from_fewer_
     without reflections or MSAA, stays within a few grey levels of LIBERO's own rendering, while the
     simulated model (physics, collision meshes) is left exactly as it was."""
     for env in (ur5e, ur5e_fast):  # the same paired trial's scene
-        env.trial = 0
-        env.reset()
+        env.reset(options={"trial": 0})
     fast, libero = ur5e_fast.images(), ur5e.images()
     for key in fast:
         diff = np.abs(fast[key].astype(int) - libero[key].astype(int))

@@ -22,7 +22,7 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 
 from ...dataset_metadata import RENDER_PROFILE_KEY, read_dataset_metadata
-from ...skeleton import JAW, STATE_DIM, SkeletonNormalizer
+from ...skeleton import JAW, SKELETON_DEFINITION, STATE_DIM, SkeletonNormalizer
 from .configuration_skelwam import SkelWAMConfig
 from .frozen_components import build_frozen_components
 from .jaw_events import JawEventHead, first_switch, rebuild_jaw_track
@@ -242,6 +242,9 @@ def _record_render_profile(config: SkelWAMConfig, dataset_meta: Any) -> None:
     config.render_profile = profile
 
 
+_NO_EVALUATION = "_No evaluation results have been provided for this policy yet._"  # LeRobot's model-card placeholder
+
+
 class SkelWAMPolicy(FastWAMPolicy):
     """LeRobot policy ``skelwam``: canonical views + language + 25-D state -> 32 future canonical states.
 
@@ -259,6 +262,7 @@ class SkelWAMPolicy(FastWAMPolicy):
             normalizer = skeleton_normalizer_from_stats(dataset_stats)
         self.skeleton_normalization = SkeletonNormalization(normalizer)
         self._set_trainable()
+        self.card_sections: list[str] = []  # Markdown appended to the model card on a Hub push (not saved)
 
     def _build_core_model(self, config: SkelWAMConfig) -> SkelWAMModel:
         dtype = _dtype_from_name(config.torch_dtype)
@@ -313,6 +317,34 @@ class SkelWAMPolicy(FastWAMPolicy):
             trainable.append(model.jaw_event_head)
         for module in trainable:
             module.requires_grad_(True)
+
+    def generate_model_card(self, dataset_repo_id, model_type, license, tags, cfg=None, dataset_meta=None):
+        """LeRobot's model card (``push_model_to_hub`` writes it), with SkelWAM's section (what the states,
+        the chunks and this stage are) and ``card_sections`` before LeRobot's first section; with
+        ``card_sections``, LeRobot's "no evaluation results" line is dropped."""
+        tags = sorted({*(tags or []), "skelwam", "canonical-skeleton", "cross-embodiment"})
+        card = super().generate_model_card(dataset_repo_id, model_type, license, tags, cfg=cfg, dataset_meta=dataset_meta)
+        c = self.config
+        stage = ("Stage A: the video and action experts trained together (flow matching on future canonical views "
+                 "and states, jaw events)" if c.stage == "A" else
+                 f"Stage B: the video expert frozen from Stage A (`{c.pretrained_path}`), the action expert and the "
+                 "jaw-event head trained")
+        views = "canonical views (robot masked out, skeleton drawn)" if c.skeleton_views else "native camera views (w/o-V)"
+        section = [
+            "## SkelWAM", "",
+            f"- **Skeleton definition:** states and actions are {SKELETON_DEFINITION} Chunks are {c.action_horizon} such "
+            f"states, of which {c.n_action_steps} are executed before replanning.",
+            f"- **Views:** {', '.join(c.view_keys)}: {views}.",
+            f"- **Training:** {stage}.",
+            "- **Deploy:** `lerobot-eval --policy.path=<this repo> --env.type=libero_cross10 --env.robot=<arm> "
+            "--env.action_type=skeleton`, or on a robot with `--robot.interface=skeleton`: each arm's decoder turns "
+            "the states into its own commands.",
+        ]
+        ours = "\n".join([*section, "", *self.card_sections, "", ""])
+        text = card.text.replace(_NO_EVALUATION, "") if self.card_sections else card.text
+        head, sep, rest = text.partition("\n## ")  # before LeRobot's first section (Model Details)
+        card.text = f"{head.rstrip()}\n\n{ours}## {rest}" if sep else f"{text.rstrip()}\n\n{ours}"
+        return card
 
     def get_optim_params(self) -> list[Tensor]:
         """The trained parameters; Stage B refuses to train without the Stage A weights it freezes."""
