@@ -5,6 +5,8 @@ Residual (square-root weights): TCP position and orientation (priority, weight 1
 centerline samples against their references (sqrt(w_i)), and continuity to the previous command
 (sqrt(lambda_q)). Kinematics come from the differentiable closed-form PCC model, traced once with
 TorchScript; the Jacobian is taken by one batched forward-difference evaluation per iteration.
+A solve that ends more than three quarters of a turn from the goal orientation (where the vee term's
+gradient vanishes) is solved again with the chordal orientation term and kept if that one reaches.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ _MAX_COORDINATE_STEP = 0.1  # radians per iteration
 _STAGNATION = 1e-3  # stop when an iteration lowers the cost by less than this fraction
 _POLISH = 1e-4
 _INTERIOR = slice(1, 5)
+_HALF_TURN = 0.75 * np.pi  # radians: a solve ending this far from the goal orientation is stuck near a half turn
 
 
 class PCCDecoder(Decoder):
@@ -50,28 +53,46 @@ class PCCDecoder(Decoder):
         """(dof + 1, 24) kinematics at x and at x + h e_j (p 3, R 9, interior samples 12)."""
         return self._kinematics(torch.from_numpy(x[None] + self._perturbation)).numpy()
 
-    def _residuals(self, K: np.ndarray, X: np.ndarray, goal, x_prev: np.ndarray, use_body: bool, soft: float) -> np.ndarray:
+    def _residuals(self, K: np.ndarray, X: np.ndarray, goal, x_prev: np.ndarray, use_body: bool, soft: float,
+                   chordal: bool) -> np.ndarray:
         """Residual rows (n, m) for kinematics rows K (n, 24) at coordinates X (n, dof); ``soft`` scales
-        the posture and continuity terms."""
+        the posture and continuity terms. The orientation term is vee(R_goal^T R) (norm sin(theta)), or
+        with ``chordal`` (R - R_goal) / sqrt(2) (norm 2 sin(theta / 2), which does not vanish at a half turn)."""
         p_goal, R_goal, points_goal = goal
         c = self.config
-        E = np.einsum("ji,njk->nik", R_goal, K[:, 3:12].reshape(-1, 3, 3))  # R_goal^T R
-        vee = 0.5 * np.stack([E[:, 2, 1] - E[:, 1, 2], E[:, 0, 2] - E[:, 2, 0], E[:, 1, 0] - E[:, 0, 1]], axis=1)
-        parts = [K[:, 0:3] - p_goal, c.orientation_weight * vee]
+        if chordal:
+            orientation = (K[:, 3:12] - R_goal.reshape(1, 9)) / np.sqrt(2.0)
+        else:
+            E = np.einsum("ji,njk->nik", R_goal, K[:, 3:12].reshape(-1, 3, 3))  # R_goal^T R
+            orientation = 0.5 * np.stack([E[:, 2, 1] - E[:, 1, 2], E[:, 0, 2] - E[:, 2, 0], E[:, 1, 0] - E[:, 0, 1]], axis=1)
+        parts = [K[:, 0:3] - p_goal, c.orientation_weight * orientation]
         if use_body:
             parts.append(np.sqrt(soft * np.repeat(np.asarray(c.body_weights), 3)) * (K[:, 12:24] - points_goal))
         parts.append(np.sqrt(soft * c.continuity_weight) * (X - x_prev))
         return np.concatenate(parts, axis=1)
 
     def _solve(self, target: SkeletonTarget, x_start, x_prev, use_body: bool, bounds):
-        c = self.config
         goal = (
             target.p_base_tcp.numpy(),
             target.R_base_tcp.numpy(),
             target.points_base[_INTERIOR].numpy().reshape(-1) if use_body else None,
         )
         lo, hi = bounds[:, 0].numpy(), bounds[:, 1].numpy()
-        x, x_prev_np = np.clip(x_start.numpy(), lo, hi), x_prev.numpy()
+        x0, x_prev_np = np.clip(x_start.numpy(), lo, hi), x_prev.numpy()
+        x, iterations = self._least_squares(x0, goal, x_prev_np, use_body, lo, hi, chordal=False)
+        stalled = angle_between(goal[1], self._evaluate(x)[0, 3:12].reshape(3, 3))
+        if stalled > _HALF_TURN:
+            # vee's gradient vanishes at a half turn: solve again from the start with the chordal term,
+            # whose does not, and keep that if it reaches the target
+            x_chordal, more = self._least_squares(x0, goal, x_prev_np, use_body, lo, hi, chordal=True)
+            if self._reaches(self._errors(target, torch.from_numpy(x_chordal))):
+                x = x_chordal
+            iterations += more
+        return torch.from_numpy(x), iterations
+
+    def _least_squares(self, x: np.ndarray, goal, x_prev_np: np.ndarray, use_body: bool, lo, hi, chordal: bool):
+        """Damped least squares from ``x`` within [lo, hi]; returns the lowest-cost point and the iterations."""
+        c = self.config
         damping, best = 1e-3, None  # best: (cost, x, r, J) of the lowest-cost point so far
         # Two phases: the weighted problem, then (if the TCP is not yet there) a polish with the soft
         # terms scaled down by POLISH, so the TCP keeps its priority over posture and continuity.
@@ -81,7 +102,7 @@ class PCCDecoder(Decoder):
             # one batched evaluation gives the residual at x and the forward-difference Jacobian
             X = x[None] + self._perturbation
             K = self._kinematics(torch.from_numpy(X)).numpy()
-            rows = self._residuals(K, X, goal, x_prev_np, use_body, soft)
+            rows = self._residuals(K, X, goal, x_prev_np, use_body, soft, chordal)
             r = rows[0]
             cost = float(r @ r)
             if best is not None and cost > best[0]:  # the step made things worse: back, more damping
@@ -106,8 +127,7 @@ class PCCDecoder(Decoder):
             dx = -np.linalg.solve(H + damping * (np.diag(np.diag(H)) + 1e-9 * np.eye(self._dof)), J.T @ r)
             dx *= min(1.0, _MAX_COORDINATE_STEP / max(np.abs(dx).max(), 1e-12))
             x = np.clip(x + dx, lo, hi)
-        x = best[1] if best is not None else x
-        return torch.from_numpy(x), iterations
+        return (best[1] if best is not None else x), iterations
 
     def _tcp_rotation(self, x):
         return self._evaluate(x.numpy())[0, 3:12].reshape(3, 3)

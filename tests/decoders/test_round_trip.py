@@ -30,3 +30,20 @@ def test_round_trip_reaches_the_tcp_and_respects_limits(embodiment, generator):
     ok = (pos_err <= 1e-3) & (ang_err <= math.radians(0.5))
     assert ok.float().mean() >= 0.95, f"{e.name}: reached {ok.float().mean():.3f}"
     assert torch.equal(ok, torch.tensor([r.reached for r in results])), "status disagrees with independent FK"
+
+
+def test_a_continuum_solve_stuck_at_a_half_turn_is_solved_again_with_the_chordal_term(monkeypatch):
+    """Cold PCC decodes (Feagine A03, unrelated start): vee's orientation gradient vanishes at a half turn,
+    so the plain solve can stop there; the decoder then solves again with the chordal term and reaches."""
+    from lerobot_skelwam.decoders import pcc_decoder
+    from lerobot_skelwam.embodiments import load_embodiment
+
+    e = load_embodiment("feagine_a03")
+    decoder = make_decoder(e)
+    g = torch.Generator().manual_seed(3)
+    goals, starts = e.random_configurations(60, g), e.random_configurations(60, g)
+    p, R = e.tcp_pose(goals[6])
+    assert decoder.decode_pose(p, R, starts[6]).reached
+    monkeypatch.setattr(pcc_decoder, "_HALF_TURN", math.inf)  # the plain solve alone
+    stuck = decoder.decode_pose(p, R, starts[6])
+    assert not stuck.reached and stuck.tcp_orientation_error > 0.75 * math.pi
