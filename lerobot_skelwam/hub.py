@@ -34,7 +34,7 @@ def repo_ids(prefix: str) -> tuple[str, str]:
 
 def _train_summary(checkpoint: Path) -> str:
     config = json.loads((checkpoint / "train_config.json").read_text())
-    return f"- **Stage {config['policy']['stage']}:** {config['steps']} steps, batch {config['batch_size']}"
+    return f"  - **Stage {config['policy']['stage']}:** {config['steps']} steps, batch {config['batch_size']}"
 
 
 def _nested(markdown: str) -> str:
