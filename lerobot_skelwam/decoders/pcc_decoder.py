@@ -79,21 +79,20 @@ class PCCDecoder(Decoder):
         )
         lo, hi = bounds[:, 0].numpy(), bounds[:, 1].numpy()
         x0, x_prev_np = np.clip(x_start.numpy(), lo, hi), x_prev.numpy()
-        x, iterations = self._least_squares(x0, goal, x_prev_np, use_body, lo, hi, chordal=False)
-        stalled = angle_between(goal[1], self._evaluate(x)[0, 3:12].reshape(3, 3))
-        if stalled > _HALF_TURN:
+        x, k, iterations = self._least_squares(x0, goal, x_prev_np, use_body, lo, hi, chordal=False)
+        if angle_between(goal[1], k[3:12].reshape(3, 3)) > _HALF_TURN:
             # vee's gradient vanishes at a half turn: solve again from the start with the chordal term,
             # whose does not, and keep that if it reaches the target
-            x_chordal, more = self._least_squares(x0, goal, x_prev_np, use_body, lo, hi, chordal=True)
+            x_chordal, _, more = self._least_squares(x0, goal, x_prev_np, use_body, lo, hi, chordal=True)
             if self._reaches(self._errors(target, torch.from_numpy(x_chordal))):
                 x = x_chordal
             iterations += more
         return torch.from_numpy(x), iterations
 
     def _least_squares(self, x: np.ndarray, goal, x_prev_np: np.ndarray, use_body: bool, lo, hi, chordal: bool):
-        """Damped least squares from ``x`` within [lo, hi]; returns the lowest-cost point and the iterations."""
+        """Damped least squares from ``x`` within [lo, hi]: the lowest-cost point, its kinematics row, the iterations."""
         c = self.config
-        damping, best = 1e-3, None  # best: (cost, x, r, J) of the lowest-cost point so far
+        damping, best = 1e-3, None  # best: (cost, x, r, J, kinematics row) of the lowest-cost point so far
         # Two phases: the weighted problem, then (if the TCP is not yet there) a polish with the soft
         # terms scaled down by POLISH, so the TCP keeps its priority over posture and continuity.
         soft = 1.0
@@ -107,12 +106,12 @@ class PCCDecoder(Decoder):
             cost = float(r @ r)
             if best is not None and cost > best[0]:  # the step made things worse: back, more damping
                 damping *= 10.0
-                _, x, r, J = best
+                _, x, r, J, _ = best
             else:
                 J = (rows[1:] - r).T / _FD_STEP
                 damping = max(damping / 3.0, 1e-7)
                 previous_cost = best[0] if best is not None else np.inf
-                best = (cost, x, r, J)
+                best = (cost, x, r, J, K[0])
                 if previous_cost - cost < _STAGNATION * cost:  # the weighted optimum (or a limit) is reached
                     tcp_there = (
                         np.linalg.norm(K[0, 0:3] - goal[0]) < c.converge_position
@@ -127,7 +126,8 @@ class PCCDecoder(Decoder):
             dx = -np.linalg.solve(H + damping * (np.diag(np.diag(H)) + 1e-9 * np.eye(self._dof)), J.T @ r)
             dx *= min(1.0, _MAX_COORDINATE_STEP / max(np.abs(dx).max(), 1e-12))
             x = np.clip(x + dx, lo, hi)
-        return (best[1] if best is not None else x), iterations
+        x, k = (best[1], best[4]) if best is not None else (x, self._evaluate(x)[0])
+        return x, k, iterations
 
     def _tcp_rotation(self, x):
         return self._evaluate(x.numpy())[0, 3:12].reshape(3, 3)
