@@ -124,11 +124,13 @@ def test_stage_b_without_a_stage_a_checkpoint_is_refused():
         tiny_policy("B").get_optim_params()
 
 
-def test_stage_a_updates_only_configured_video_blocks():
-    policy = tiny_policy("A")
+def test_stage_a_updates_only_configured_video_blocks(caplog):
+    policy = tiny_policy("A")  # built without dataset statistics: training says so, once
     last = len(policy.model.mot.layers) - policy.config.trainable_video_blocks
     before = {n: p.detach().clone() for n, p in policy.named_parameters()}
-    _train_steps(policy, "A")
+    with caplog.at_level("WARNING"):
+        _train_steps(policy, "A")
+    assert caplog.text.count("training without `observation.state` statistics") == 1
     for name, param in _video_parameters(policy).items():
         trainable = any(name.startswith(f"model.mot.layers.{i}.blocks.video.") for i in range(last, len(policy.model.mot.layers)))
         trainable |= name.startswith("model.mot.mixtures.video.head.")
@@ -163,7 +165,7 @@ def test_stage_b_overfits_a_fixed_batch(tmp_path):
     assert torch.equal(chunk[..., 24], batch["action"][..., 24])  # presence and timing of the switch
 
 
-def test_save_load_round_trip_keeps_outputs_and_normalisation(tmp_path, stage):
+def test_save_load_round_trip_keeps_outputs_and_normalisation(tmp_path, stage, caplog):
     stats = {"observation.state": {"mean": torch.linspace(-0.2, 0.3, 25), "std": torch.linspace(0.05, 0.6, 25), "count": [100]}}
     config = SkelWAMConfig.from_preset(f"skelwam_tiny_stage_{stage.lower()}")
     policy = SkelWAMPolicy(config, dataset_stats=stats)
@@ -177,7 +179,9 @@ def test_save_load_round_trip_keeps_outputs_and_normalisation(tmp_path, stage):
     assert {"skeleton_normalization.mean", "skeleton_normalization.std"} <= keys
     assert not any(k.startswith(("model.vae", "model.text_encoder")) for k in keys)  # frozen parts rebuild themselves
 
-    loaded = SkelWAMPolicy.from_pretrained(tmp_path)
+    with caplog.at_level("WARNING"):
+        loaded = SkelWAMPolicy.from_pretrained(tmp_path)
+    assert "without `observation.state` statistics" not in caplog.text  # the buffers bring them
     assert loaded.config.stage == stage
     assert torch.equal(loaded.skeleton_normalization.mean, policy.skeleton_normalization.mean)
     assert torch.equal(loaded.predict_action_chunk(obs), reference)

@@ -45,6 +45,9 @@ class SkeletonNormalization(nn.Module):
     def normalize(self, z: Tensor) -> Tensor:
         return self.normalizer.normalize(z)
 
+    def is_identity(self) -> bool:
+        return bool((self.mean == 0).all() and (self.std == 1).all())
+
     def unnormalize(self, z_norm: Tensor) -> Tensor:
         return self.normalizer.unnormalize(z_norm)
 
@@ -52,8 +55,7 @@ class SkeletonNormalization(nn.Module):
 def skeleton_normalizer_from_stats(dataset_stats: dict[str, dict[str, Any]] | None) -> SkeletonNormalizer:
     """The normaliser fitted on a dataset's ``observation.state`` statistics (identity without stats)."""
     stats = (dataset_stats or {}).get(OBS_STATE)
-    if stats is None or "mean" not in stats or "std" not in stats:
-        logger.warning("SkelWAM built without `observation.state` statistics: skeleton normalisation is the identity.")
+    if stats is None or "mean" not in stats or "std" not in stats:  # a checkpoint's buffers may come next
         return SkeletonNormalizer.identity()
     count = stats.get("count")
     count = int(torch.as_tensor(count).reshape(-1)[0]) if count is not None else 0
@@ -263,6 +265,7 @@ class SkelWAMPolicy(FastWAMPolicy):
         self.skeleton_normalization = SkeletonNormalization(normalizer)
         self._set_trainable()
         self.card_sections: list[str] = []  # Markdown appended to the model card on a Hub push (not saved)
+        self._normalization_checked = False
 
     def _build_core_model(self, config: SkelWAMConfig) -> SkelWAMModel:
         dtype = _dtype_from_name(config.torch_dtype)
@@ -377,6 +380,11 @@ class SkelWAMPolicy(FastWAMPolicy):
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Any]]:
         """Training loss of the configured stage for a LeRobot batch (chunks in ``action``: (B, 32, 25))."""
+        if not self._normalization_checked:  # once: a loaded checkpoint brings its statistics as buffers
+            self._normalization_checked = True
+            if self.skeleton_normalization.is_identity():
+                logger.warning("SkelWAM is training without `observation.state` statistics: skeleton normalisation is "
+                               "the identity (build it with the dataset's stats, as lerobot-train does).")
         state = self._current_state(batch)
         chunk = self.skeleton_normalization.normalize(batch[ACTION].float())
         context, context_mask = self._context(batch)
