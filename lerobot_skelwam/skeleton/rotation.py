@@ -57,26 +57,26 @@ def rotation_angle_between(R_a: torch.Tensor, R_b: torch.Tensor) -> torch.Tensor
     return torch.atan2(sin, cos)
 
 
-def _axis_sine(R_rel: np.ndarray) -> np.ndarray:
-    """2 sin(theta) times the rotation axis of ``R_rel`` (its skew-symmetric part)."""
-    return np.array([R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1]])
+def _angle_and_axis_sine(R_rel: np.ndarray) -> tuple[float, np.ndarray]:
+    """The rotation angle theta (radians) of ``R_rel`` and 2 sin(theta) times its axis (the skew part)."""
+    w = np.array([R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1]])
+    return math.atan2(float(np.linalg.norm(w)) / 2.0, (np.trace(R_rel) - 1.0) / 2.0), w
 
 
 def angle_between(R_a: np.ndarray, R_b: np.ndarray) -> float:
     """Geodesic angle (radians) between two (3, 3) rotation matrices, as ``rotation_angle_between``:
     about 5 us a pair, where torch or SciPy take about 90 us."""
-    R_rel = R_a.T @ R_b
-    return math.atan2(float(np.linalg.norm(_axis_sine(R_rel))) / 2.0, (np.trace(R_rel) - 1.0) / 2.0)
+    return _angle_and_axis_sine(R_a.T @ R_b)[0]
 
 
 def rotate_towards(R_from: np.ndarray, R_to: np.ndarray, max_angle: float) -> np.ndarray:
     """``R_from`` turned along the geodesic towards ``R_to`` by at most ``max_angle`` radians ((3, 3);
     a half turn's axis is the one SciPy's rotation vector picks)."""
     R_rel = R_from.T @ R_to
-    w = _axis_sine(R_rel)
-    sine = float(np.linalg.norm(w))
-    if math.atan2(sine / 2.0, (np.trace(R_rel) - 1.0) / 2.0) <= max_angle:
+    angle, w = _angle_and_axis_sine(R_rel)
+    if angle <= max_angle:
         return R_to.copy()
+    sine = float(np.linalg.norm(w))
     # the axis from the skew part (SciPy's matrix conversion, ~150 us, only near a half turn, where it vanishes)
     axis = w / sine if sine > 1e-6 else Rotation.from_matrix(R_rel).as_rotvec()
     x, y, z = axis / np.linalg.norm(axis)
