@@ -83,3 +83,21 @@ def test_fastwam_checkpoint_loads_with_fresh_skeleton_layers(tmp_path):
     for key in after:
         fresh_layer = key in reshaped or "jaw_event_head" in key
         assert torch.equal(after[key], before[key] if fresh_layer else donor[key]), key
+
+
+def test_the_scheduler_preset_is_lerobots_cosine_schedule_when_asked_for():
+    from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
+
+    assert SkelWAMConfig.from_preset("skelwam_tiny_stage_a").get_scheduler_preset() is None  # FastWAM's constant rate
+    config = SkelWAMConfig.from_preset("skelwam_tiny_stage_a", scheduler_warmup_steps=10, scheduler_decay_steps=100)
+    preset = config.get_scheduler_preset()
+    assert isinstance(preset, CosineDecayWithWarmupSchedulerConfig)
+    optimizer = torch.optim.AdamW([torch.nn.Parameter(torch.zeros(1))], lr=config.optimizer_lr)
+    schedule = preset.build(optimizer, num_training_steps=100)
+    rates = []
+    for _ in range(100):
+        rates.append(optimizer.param_groups[0]["lr"])
+        optimizer.step()
+        schedule.step()
+    assert rates[0] < 0.2 * config.optimizer_lr and max(rates) > 0.95 * config.optimizer_lr  # warm-up to the peak
+    assert rates[-1] < 0.01 * config.optimizer_lr

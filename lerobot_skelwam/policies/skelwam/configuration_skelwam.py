@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTrainedConfig
+from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.policies.fastwam.configuration_fastwam import FastWAMConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
@@ -20,7 +21,7 @@ from ...features import view_keys
 from ...skeleton import BODY, GEOMETRIC_DIM, STATE_DIM
 
 STAGES = ("A", "B")
-FROZEN_COMPONENT_SOURCES = ("wan22", "local")
+FROZEN_COMPONENT_SOURCES = ("wan22", "fitted", "local")
 
 
 @PreTrainedConfig.register_subclass("skelwam")
@@ -43,8 +44,20 @@ class SkelWAMConfig(FastWAMConfig):
         wrist_view: ablation W; False drops the wrist view (the external view alone is the input).
         view_size: (height, width) of each view in pixels; ``image_size`` is derived from it.
         frozen_components: where the frozen VAE, text encoder and tokenizer come from: "wan22" loads
-            Wan2.2's through LeRobot (Hub), "local" builds small, seeded modules offline (tiny configs,
-            tests, meta-device sizing). They are never part of the checkpoint.
+            Wan2.2's through LeRobot (Hub; paper size); "fitted" fits a small view autoencoder on the
+            training dataset's own frames as the first step of Stage A (``view_autoencoder``), keeps it
+            frozen in the checkpoint, and uses the seeded local text encoder (CPU scale); "local" builds
+            small, seeded random modules offline (tests, meta-device sizing). Only the fitted
+            autoencoder is part of the checkpoint.
+        fitted_autoencoder_channels / _steps / _batch_size / _lr: the fitted autoencoder's widths (four
+            stride-2 levels) and its fitting run (AdamW, cosine decay).
+        latent_cache: with "fitted", training reads each frame's latent from a cache built once per
+            (dataset, autoencoder) instead of encoding the views at every step (``view_latents``).
+        scheduler_warmup_steps / scheduler_decay_steps / scheduler_decay_lr: with both steps set, LeRobot's
+            cosine schedule (linear warm-up to ``optimizer_lr``, cosine decay to ``scheduler_decay_lr``,
+            shortened by LeRobot when ``--steps`` is fewer); None keeps FastWAM's constant rate.
+        cache_dir: where fitted autoencoders and latent caches are kept (None: ``$SKELWAM_CACHE_DIR``,
+            else ``$HF_LEROBOT_HOME/skelwam_cache``).
         video_init_model_id: Wan2.2 DiT weights (Hub id or local folder with
             ``diffusion_pytorch_model*.safetensors``) to initialise the video expert; None keeps the
             fresh initialisation. FastWAM weights come in through ``--policy.base_model_id`` or
@@ -76,6 +89,15 @@ class SkelWAMConfig(FastWAMConfig):
     local_vae_base_dim: int = 16
     local_text_layers: int = 2
     local_components_seed: int = 0
+    fitted_autoencoder_channels: tuple[int, ...] = (16, 32, 64, 96)
+    fitted_autoencoder_steps: int = 1500
+    fitted_autoencoder_batch_size: int = 32
+    fitted_autoencoder_lr: float = 2e-3
+    latent_cache: bool = True
+    cache_dir: str | None = None
+    scheduler_warmup_steps: int | None = None
+    scheduler_decay_steps: int | None = None
+    scheduler_decay_lr: float = 1e-5
     render_profile: str | None = None
 
     normalization_mapping: dict[str, NormalizationMode] = field(
@@ -103,6 +125,7 @@ class SkelWAMConfig(FastWAMConfig):
                 f"{STATE_DIM}, got {self.action_dim} and {self.proprio_dim}."
             )
         self.view_size = tuple(int(v) for v in self.view_size)
+        self.fitted_autoencoder_channels = tuple(int(c) for c in self.fitted_autoencoder_channels)
         self.image_size = (self.view_size[0], self.view_size[1] * len(self.view_keys))
         if self.input_features is None:
             self.input_features = self._default_input_features()
@@ -115,6 +138,12 @@ class SkelWAMConfig(FastWAMConfig):
                 f"`trainable_video_blocks` must be in [0, {num_layers}] (the video expert's layers), "
                 f"got {self.trainable_video_blocks}."
             )
+
+    def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig | None:
+        if self.scheduler_warmup_steps is None or self.scheduler_decay_steps is None:
+            return super().get_scheduler_preset()
+        return CosineDecayWithWarmupSchedulerConfig(num_warmup_steps=self.scheduler_warmup_steps, num_decay_steps=self.scheduler_decay_steps,
+                                                    peak_lr=self.optimizer_lr, decay_lr=self.scheduler_decay_lr)
 
     @classmethod
     def from_preset(cls, name: str, **overrides: Any) -> SkelWAMConfig:

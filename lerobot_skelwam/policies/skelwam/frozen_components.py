@@ -1,8 +1,9 @@
 """The frozen parts of the world model: video VAE, text encoder and tokenizer.
 
 ``wan22`` loads Wan2.2-TI2V-5B's VAE and UMT5-XXL through LeRobot's FastWAM loaders (Hugging Face
-Hub). ``local`` builds the same module types offline: a small ``diffusers.AutoencoderKLWan`` with
-Wan2.2's 16x spatial / 4x temporal compression and 48 latent channels, a small
+Hub). ``fitted`` is the local text encoder and tokenizer with ``view_autoencoder``'s small
+autoencoder, fitted on the training dataset (``SkelWAMPolicy``). ``local`` builds the same module types
+offline: a small ``diffusers.AutoencoderKLWan`` with Wan2.2's 16x spatial / 4x temporal compression and 48 latent channels, a small
 ``transformers.UMT5EncoderModel`` of width ``text_dim`` and a byte-level tokenizer (ByT5, no
 vocabulary file). Their weights are drawn from a fixed seed, so every construction (training, a
 reloaded checkpoint, another machine) gives the same modules.
@@ -18,11 +19,12 @@ from lerobot.policies.fastwam.wan import WanVideoVAE38, build_wan_tokenizer, loa
 from lerobot.policies.fastwam.wan.components import WanTextEncoder, WanTokenizer
 
 from .configuration_skelwam import SkelWAMConfig
+from .view_autoencoder import FittedVideoVAE, ViewAutoencoder
 
 
 @dataclass
 class FrozenComponents:
-    vae: WanVideoVAE38
+    vae: WanVideoVAE38 | FittedVideoVAE
     text_encoder: WanTextEncoder
     tokenizer: WanTokenizer
 
@@ -44,7 +46,14 @@ def build_frozen_components(config: SkelWAMConfig, dtype: torch.dtype, device: s
             text_encoder=load_pretrained_wan_text_encoder(model_id=config.text_encoder_model_id, torch_dtype=dtype, device=device),
             tokenizer=build_wan_tokenizer(model_id=config.tokenizer_model_id, tokenizer_max_len=config.tokenizer_max_len),
         )
-    return build_local_components(config, dtype, device)
+    local = build_local_components(config, dtype, device)
+    if config.frozen_components == "fitted":
+        # seeded like the local modules; its fitted weights come from the dataset or the checkpoint
+        with torch.random.fork_rng(devices=[]), torch.device("meta" if str(device) == "meta" else "cpu"):
+            torch.manual_seed(config.local_components_seed)
+            autoencoder = ViewAutoencoder(config.fitted_autoencoder_channels).requires_grad_(False)
+        local.vae = FittedVideoVAE(autoencoder.to(device=device, dtype=dtype))
+    return local
 
 
 def build_local_components(config: SkelWAMConfig, dtype: torch.dtype, device: str | torch.device) -> FrozenComponents:

@@ -12,10 +12,13 @@ Shapes: views (B, 3, H, W) in [0, 1] (Stage A training: (B, T, 3, H, W), T = 9 f
 from __future__ import annotations
 
 import logging
+from contextlib import contextmanager
+from contextvars import ContextVar
+from pathlib import Path
 from typing import Any
 
 import torch
-from lerobot.policies.fastwam.modeling_fastwam import FastWAMPolicy, _dtype_from_name, _prompt_from_batch, _resize_frames
+from lerobot.policies.fastwam.modeling_fastwam import FastWAMPolicy, _dtype_from_name, _prompt_from_batch
 from lerobot.policies.fastwam.wan import ActionDiT, FastWAM, MoT, WanVideoDiT
 from lerobot.policies.fastwam.wan.components import load_wan_video_dit, resolve_wan_dit_paths
 from lerobot.utils.constants import ACTION, OBS_STATE
@@ -26,6 +29,8 @@ from ...skeleton import JAW, SKELETON_DEFINITION, STATE_DIM, SkeletonNormalizer
 from .configuration_skelwam import SkelWAMConfig
 from .frozen_components import build_frozen_components
 from .jaw_events import JawEventHead, first_switch, rebuild_jaw_track
+from .view_autoencoder import FittedVideoVAE
+from .view_latents import LatentCache, concatenate_views, default_cache_dir, fitted_autoencoder, key_frame_offsets
 
 logger = logging.getLogger(__name__)
 
@@ -76,12 +81,32 @@ class SkelWAMModel(FastWAM):
         if stage == "B":
             flow_mask[JAW] = 0.0
         self.register_buffer("flow_mask", flow_mask.to(self.device), persistent=False)
+        if isinstance(self.vae, FittedVideoVAE):  # fitted on the dataset: its weights are saved with the checkpoint
+            self.view_autoencoder = self.vae.autoencoder
+        self._given_latents: Tensor | None = None
+
+    @contextmanager
+    def given_latents(self, latents: Tensor | None):
+        """Within: the video latents FastWAM's training path encodes are ``latents`` (cached ones)."""
+        self._given_latents = latents
+        try:
+            yield
+        finally:
+            self._given_latents = None
+
+    def _encode_video_latents(self, video_tensor, *args, **kwargs):
+        if self._given_latents is not None:
+            return self._given_latents.to(device=self.device, dtype=self.torch_dtype)
+        return super()._encode_video_latents(video_tensor, *args, **kwargs)
 
     # Conditioning ------------------------------------------------------------------------------
-    def encode_current(self, image: Tensor, context: Tensor, context_mask: Tensor, state: Tensor) -> dict[str, Any]:
-        """Current views (B, 3, H, W) in [0, 1], text context and normalised state (B, 25) -> the
-        video expert's first-frame inputs and the shared context (text tokens + state token)."""
-        latents = self._encode_video_latents(image.unsqueeze(2).to(device=self.device, dtype=self.torch_dtype))
+    def encode_current(self, image: Tensor | None, context: Tensor, context_mask: Tensor, state: Tensor,
+                       latents: Tensor | None = None) -> dict[str, Any]:
+        """Current views (B, 3, H, W) in [0, 1] (or their cached latents (B, 48, 1, h, w)), text context and
+        normalised state (B, 25) -> the video expert's first-frame inputs and the shared context (text
+        tokens + state token)."""
+        with self.given_latents(latents):
+            latents = self._encode_video_latents(None if image is None else image.unsqueeze(2).to(device=self.device, dtype=self.torch_dtype))
         context, context_mask = self._append_proprio_to_context(
             context.to(device=self.device, dtype=self.torch_dtype), context_mask.to(self.device), state.to(self.torch_dtype)
         )
@@ -158,7 +183,8 @@ class SkelWAMModel(FastWAM):
     # Training ----------------------------------------------------------------------------------
     def stage_a_loss(self, sample: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """L_A = lambda_v L_video + L_action (flow on the supervised coordinates), FastWAM's sample format."""
-        inputs = self.build_inputs(sample)
+        with self.given_latents(sample.get("latents")):
+            inputs = self.build_inputs(sample)
         targets = self._sample_training_targets(inputs)
         pred_video, pred_action = self._run_training_mot(inputs=inputs, targets=targets)
         loss_video = self._compute_training_video_loss(inputs, pred_video, targets["target_video"], targets["timestep_video"])
@@ -244,6 +270,7 @@ def _record_render_profile(config: SkelWAMConfig, dataset_meta: Any) -> None:
     config.render_profile = profile
 
 
+_LOADING_CHECKPOINT = ContextVar("skelwam_loading_checkpoint", default=False)  # set by SkelWAMPolicy.from_pretrained
 _NO_EVALUATION = "_No evaluation results have been provided for this policy yet._"  # LeRobot's model-card placeholder
 
 
@@ -266,6 +293,50 @@ class SkelWAMPolicy(FastWAMPolicy):
         self._set_trainable()
         self.card_sections: list[str] = []  # Markdown appended to the model card on a Hub push (not saved)
         self._normalization_checked = False
+        root = getattr(kwargs.get("dataset_meta"), "root", None)
+        self._dataset_root = Path(root) if root is not None else None
+        self._latent_cache: LatentCache | None = None
+        self._decoded_views = None  # the frames decoded for fitting, kept until the latent cache is built
+        if config.frozen_components == "fitted" and not (_LOADING_CHECKPOINT.get() or config.pretrained_path):
+            self._fit_view_autoencoder()
+
+    @classmethod
+    def from_pretrained(cls, *args: Any, **kwargs: Any):
+        """LeRobot's loader; a ``fitted`` view autoencoder comes from the checkpoint, not from fitting."""
+        token = _LOADING_CHECKPOINT.set(True)
+        try:
+            return super().from_pretrained(*args, **kwargs)
+        finally:
+            _LOADING_CHECKPOINT.reset(token)
+
+    @property
+    def _cache_dir(self) -> Path:
+        return Path(self.config.cache_dir) if self.config.cache_dir else default_cache_dir()
+
+    def _fit_view_autoencoder(self) -> None:
+        """The first step of Stage A with ``frozen_components=fitted``: fit the view autoencoder on the
+        training dataset's frames (or take the one already fitted on it from the cache)."""
+        if self._dataset_root is None:
+            raise ValueError("frozen_components='fitted' fits its view autoencoder on the training dataset's frames: build "
+                             "the policy with the dataset's metadata (make_policy and lerobot-train do), or load a "
+                             "checkpoint that holds a fitted one (--policy.pretrained_path / from_pretrained).")
+        c = self.config
+        autoencoder, self._decoded_views = fitted_autoencoder(
+            self._dataset_root, c.view_keys, c.view_size, c.fitted_autoencoder_channels, c.fitted_autoencoder_steps,
+            c.fitted_autoencoder_batch_size, c.fitted_autoencoder_lr, c.local_components_seed, self._cache_dir)
+        self.model.view_autoencoder.load_state_dict(autoencoder.state_dict())
+
+    def _cached_latents(self, batch: dict[str, Tensor], offsets: list[int]) -> Tensor | None:
+        """The fitted latents of the batch's frames at ``offsets`` from the latent cache (training with
+        ``latent_cache``), or None: the views are encoded."""
+        c = self.config
+        if not (c.frozen_components == "fitted" and c.latent_cache and self.training and self._dataset_root and "index" in batch):
+            return None
+        if self._latent_cache is None:
+            self._latent_cache = LatentCache.open(self._dataset_root, self.model.view_autoencoder, c.view_keys, c.view_size,
+                                                  self._cache_dir, views=self._decoded_views)
+            self._decoded_views = None
+        return self._latent_cache.lookup(batch["index"], offsets)
 
     def _build_core_model(self, config: SkelWAMConfig) -> SkelWAMModel:
         dtype = _dtype_from_name(config.torch_dtype)
@@ -359,13 +430,7 @@ class SkelWAMPolicy(FastWAMPolicy):
 
     # Batch adaptation --------------------------------------------------------------------------
     def _views(self, batch: dict[str, Tensor]) -> Tensor:
-        """The configured views resized to ``view_size`` and concatenated along the width:
-        (B, 3, H, W') for single frames, (B, 3, T, H, W') for stacks (FastWAM's video layout)."""
-        missing = [key for key in self.config.view_keys if key not in batch]
-        if missing:
-            raise KeyError(f"SkelWAM batch lacks the views {missing} (has {sorted(k for k in batch if 'images' in k)}).")
-        views = torch.cat([_resize_frames(batch[key], self.config.view_size) for key in self.config.view_keys], dim=-1)
-        return views.permute(0, 2, 1, 3, 4) if views.ndim == 5 else views
+        return concatenate_views(batch, self.config.view_keys, self.config.view_size)
 
     def _context(self, batch: dict[str, Any]) -> tuple[Tensor, Tensor]:
         prompt = _prompt_from_batch(batch=batch, config=self.config)
@@ -400,11 +465,12 @@ class SkelWAMPolicy(FastWAMPolicy):
                 "action": chunk,
                 "action_is_pad": batch.get("action_is_pad"),
                 "image_is_pad": batch.get(f"{self.config.view_keys[0]}_is_pad"),
+                "latents": self._cached_latents(batch, key_frame_offsets(self.config.observation_delta_indices)),
             }
             return self.model.stage_a_loss(sample)
         if views.ndim == 5:
             views = views[:, :, 0]
-        cond = self.model.encode_current(views, context, context_mask, state)
+        cond = self.model.encode_current(views, context, context_mask, state, latents=self._cached_latents(batch, [0]))
         return self.model.stage_b_loss(cond, chunk, state[:, JAW], batch.get("action_is_pad"))
 
     @torch.no_grad()
