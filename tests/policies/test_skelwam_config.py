@@ -100,4 +100,4 @@ def test_the_scheduler_preset_is_lerobots_cosine_schedule_when_asked_for():
         optimizer.step()
         schedule.step()
     assert rates[0] < 0.2 * config.optimizer_lr and max(rates) > 0.95 * config.optimizer_lr  # warm-up to the peak
-    assert rates[-1] < 0.01 * config.optimizer_lr
+    assert rates[-1] < 1.1 * config.scheduler_decay_lr  # decayed to the floor
