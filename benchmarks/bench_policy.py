@@ -1,5 +1,6 @@
 """SkelWAM policy benchmark: chunk latency (20 flow steps) with and without the video K/V cache,
-training step time and peak memory.
+training step time and peak memory, and training steps per second with and without the fitted view
+autoencoder's latent cache.
 
 CPU: the tiny config, and a "proportioned" config (two 224x224 views, video expert 3x wider than the
 action expert, as at full size) where the current frame is 98 video tokens. GPU (when present): the
@@ -21,6 +22,7 @@ import torch
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW
 from lerobot_skelwam.policies.skelwam import SkelWAMConfig
 from lerobot_skelwam.policies.skelwam.modeling_skelwam import SkelWAMPolicy
+from lerobot_skelwam.policies.skelwam.view_latents import LatentCache
 
 
 def proportioned_config(stage: str) -> SkelWAMConfig:
@@ -125,6 +127,29 @@ def training_step_time(policy: SkelWAMPolicy, batch: dict, repeats: int, device:
     return timed(step, repeats, device)[0]
 
 
+def bench_latent_cache(repeats: int, batch_size: int = 16, frames: int = 512) -> None:
+    """Training steps per second of the tiny config at 64-px views: the seeded random Wan VAE (``local``)
+    and the fitted view autoencoder encoding every step, against the fitted one's latent cache."""
+    for stage in ("A", "B"):
+        times = {}
+        for name, source, cached in (("local, encoding", "local", False), ("fitted, encoding", "fitted", False),
+                                     ("fitted, latent cache", "fitted", True)):
+            config = SkelWAMConfig.from_preset(f"skelwam_tiny_stage_{stage.lower()}", view_size=(64, 64), frozen_components=source)
+            config.pretrained_path = "benchmark"  # timing only: no fitting, Stage B's start-from-A check passed
+            policy = SkelWAMPolicy(config)
+            batch = batch_for(config, batch_size, "cpu")
+            batch["index"] = torch.arange(batch_size) * 7
+            if cached:
+                latents = torch.randn(frames, 48, 4, 8)
+                policy.attach_latent_cache(LatentCache(latents, torch.arange(frames), torch.zeros(frames, dtype=torch.long),
+                                                       torch.full((frames,), frames)))
+            times[name] = training_step_time(policy, batch, repeats, "cpu")
+        line = ", ".join(f"{name} {1 / t:.2f} steps/s ({1e3 * t:.0f} ms)" for name, t in times.items())
+        print(f"[latent cache] Stage {stage}, batch {batch_size}, 64-px views: {line}; cache vs fitted encoding "
+              f"{times['fitted, encoding'] / times['fitted, latent cache']:.2f}x, vs local "
+              f"{times['local, encoding'] / times['fitted, latent cache']:.2f}x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5)
@@ -133,6 +158,7 @@ def main() -> None:
     torch.manual_seed(0)
     bench("tiny, CPU", lambda s: SkelWAMConfig.from_preset(f"skelwam_tiny_stage_{s.lower()}"), args.repeats)
     bench("proportioned, CPU", proportioned_config, args.repeats)
+    bench_latent_cache(args.repeats)
     if torch.cuda.is_available() and not args.no_gpu:
         bench("full size bf16, " + torch.cuda.get_device_name(), full_config, args.repeats)
     else:

@@ -54,6 +54,7 @@ DIFFUSION_ARGS = ["--policy.type=diffusion", "--policy.push_to_hub=false", "--po
 # one arm of each target group besides the source: industrial, redundant, continuum
 DEFAULT_ROBOTS = f"{SOURCE_EMBODIMENT},ur5e,kinova_gen3,feagine_a03"
 CHECKPOINT = Path("checkpoints") / "last" / "pretrained_model"
+LAST_STEP = Path("checkpoints") / "last" / "training_state" / "training_step.json"  # LeRobot's record of the step
 
 
 def _newer(path: Path, than: Path) -> bool:
@@ -95,6 +96,7 @@ class PipelineConfig:
     trials: int = 2  # paired trials per (robot, task)
     episode_length: int = 150  # control steps per episode; 0: LIBERO's per-suite length
     train_jobs: int = 1  # methods trained at once (up to one per core)
+    checkpoints: int = 3  # checkpoints per training run: an interrupted run resumes from its last one
     eval_jobs: int = 1  # lerobot-eval cells at once (up to one per core)
     videos: int = 4  # rollout videos copied into the report
     device: str = "cpu"
@@ -116,6 +118,8 @@ class PipelineConfig:
             self.num_workers = default_num_workers(self.train_jobs)
         elif self.num_workers < 0:
             raise ValueError(f"num_workers must be at least 0, got {self.num_workers}")
+        if self.checkpoints < 1:
+            raise ValueError(f"checkpoints must be at least 1 (the final one), got {self.checkpoints}")
 
     def robot_list(self) -> list[str]:
         if self.robots == "all":
@@ -234,8 +238,21 @@ class Pipeline:
         """(method, stage) in training order: Stage A before Stage B of each SkelWAM variant."""
         return [(m, s) for m in self.c.methods for s in (("",) if m == "diffusion" else ("a", "b"))]
 
+    def _run_dir(self, method: str, stage: str) -> Path:
+        return self.paths["train"] / method / (f"stage_{stage}" if stage else "")
+
+    def _steps(self, method: str, stage: str) -> int:
+        if method == "diffusion":
+            return self.c.steps_a + self.c.steps_b  # the baseline gets both stages' budget
+        return self.c.steps_a if stage == "a" else self.c.steps_b
+
+    def _last_step(self, run: tuple[str, str]) -> int:
+        """The step of the run's last saved checkpoint (0: none)."""
+        path = self._run_dir(*run) / LAST_STEP
+        return int(json.loads(path.read_text())["step"]) if path.is_file() and (self.checkpoint(*run) / "model.safetensors").is_file() else 0
+
     def _trained(self, run: tuple[str, str]) -> bool:
-        return (self.checkpoint(*run) / "model.safetensors").is_file()
+        return self._last_step(run) >= self._steps(*run)
 
     @staticmethod
     def _held_out(root: Path) -> list[str]:
@@ -246,12 +263,11 @@ class Pipeline:
         return [f"--dataset.eval_split={VALIDATION_FRACTION}"] if "validation" in splits else []
 
     def _train_command(self, method: str, stage: str, out: Path) -> tuple[list[str], int]:
+        steps = self._steps(method, stage)
         if method == "diffusion":
-            steps = self.c.steps_a + self.c.steps_b  # the baseline gets both stages' budget
             data = [f"--dataset.repo_id={self.c.repo_id}_native", f"--dataset.root={self.paths['native']}", *DIFFUSION_ARGS,
                     *self._held_out(self.paths["native"])]
         else:
-            steps = self.c.steps_a if stage == "a" else self.c.steps_b
             data = [f"--config_path={policy_config_path(f'{self.c.preset}_stage_{stage}')}", f"--dataset.repo_id={self.c.repo_id}",
                     f"--dataset.root={self.paths['dataset']}", f"--policy.view_size=[{self.c.image_size},{self.c.image_size}]",
                     *self._held_out(self.paths["dataset"])]
@@ -262,7 +278,7 @@ class Pipeline:
         cli = str(Path(sys.executable).with_name("lerobot-train"))
         return [cli, *data, f"--output_dir={out}", f"--steps={steps}", f"--batch_size={self.c.batch_size}",
                 f"--num_workers={self.c.num_workers}",
-                f"--save_freq={steps}", f"--log_freq={max(1, min(10, steps // 5))}", f"--policy.device={self.c.device}",
+                f"--save_freq={max(1, steps // self.c.checkpoints)}", f"--log_freq={max(1, min(10, steps // 5))}", f"--policy.device={self.c.device}",
                 "--wandb.enable=false"], steps
 
     def stage_train(self) -> None:
@@ -277,9 +293,14 @@ class Pipeline:
                 if self._trained((method, stage)):
                     print(f"[train] {name}: done already, skipped", flush=True)
                     continue
-                out = self.paths["train"] / method / (f"stage_{stage}" if stage else "")
-                shutil.rmtree(out, ignore_errors=True)  # an unfinished run starts again (lerobot-train refuses a used folder)
+                out = self._run_dir(method, stage)
                 cmd, steps = self._train_command(method, stage, out)
+                done = self._last_step((method, stage))
+                if done:  # an interrupted run goes on from its last checkpoint, with the settings it was started with
+                    print(f"[train] {name}: resuming from step {done}", flush=True)
+                    cmd = [cmd[0], f"--config_path={out / CHECKPOINT / 'train_config.json'}", "--resume=true"]
+                else:
+                    shutil.rmtree(out, ignore_errors=True)  # lerobot-train refuses a used folder
                 self._subprocess(name, cmd, steps, position, threads=self.c.train_jobs > 1)
 
         for _ in in_parallel(train, [(i, m, s) for i, (m, s) in enumerate(chains.items())], self.c.train_jobs):
@@ -372,6 +393,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=d.trials, help="paired trials per (robot, task)")
     p.add_argument("--episode-length", type=int, default=d.episode_length, help="0: LIBERO's per-suite length")
     p.add_argument("--train-jobs", type=int, default=d.train_jobs, help="methods trained at once (up to one per core)")
+    p.add_argument("--checkpoints", type=int, default=d.checkpoints,
+                   help="checkpoints per training run (an interrupted run resumes from its last one)")
     p.add_argument("--eval-jobs", type=int, default=d.eval_jobs, help="lerobot-eval cells at once (up to one per core)")
     p.add_argument("--videos", type=int, default=d.videos)
     p.add_argument("--device", default=d.device)

@@ -3,6 +3,7 @@ then B -> lerobot-eval with paired trials -> report -> staged Hub uploads; every
 against the others, and a rerun skips every finished stage."""
 
 import json
+import shutil
 
 import pytest
 import torch
@@ -13,7 +14,7 @@ from lerobot_skelwam.pipeline import CHECKPOINT, main, steps_done
 
 ARGS = ["--demos", "2", "--steps-a", "4", "--steps-b", "4", "--batch-size", "2", "--robots", "ur5e", "--trials", "1",
         "--episode-length", "6", "--videos", "1", "--methods", "skelwam,skelwam_wo_v,diffusion", "--train-jobs", "2",
-        "--num-workers", "0", "--hub-prefix", "tester/skelwam_demo", "--hub-dry-run"]
+        "--num-workers", "0", "--checkpoints", "2", "--hub-prefix", "tester/skelwam_demo", "--hub-dry-run"]
 METHODS = ("diffusion", "skelwam", "skelwam_wo_v")
 
 
@@ -157,6 +158,18 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys, monkeypatch):
     assert json.loads((out / "report" / "report.json").read_text())["diffusion"]["targets"]["ur5e"]["episodes"] == 1
     with pytest.raises(ValueError, match="user/name"):
         repo_ids("no-slash")
+
+    # a run interrupted after its step-2 checkpoint (the step-4 one never written) resumes from step 2
+    run = out / "train" / "skelwam_wo_v" / "stage_b" / "checkpoints"
+    shutil.rmtree(run / "000004")
+    (run / "last").unlink()
+    (run / "last").symlink_to("000002")
+    kept = (run / "000002" / "pretrained_model" / "model.safetensors").stat().st_mtime_ns
+    main(["--output-dir", str(out), *ARGS, "--stages", "train"])
+    assert "skelwam_wo_v_stage_b: resuming from step 2" in capsys.readouterr().out
+    assert json.loads((run / "last" / "training_state" / "training_step.json").read_text())["step"] == 4
+    assert (run / "000004" / "pretrained_model" / "model.safetensors").is_file()
+    assert (run / "000002" / "pretrained_model" / "model.safetensors").stat().st_mtime_ns == kept  # not started afresh
 
 
 def test_pipeline_config_rejects_more_demos_than_initial_states(tmp_path):

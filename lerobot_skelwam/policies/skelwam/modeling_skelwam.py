@@ -330,13 +330,20 @@ class SkelWAMPolicy(FastWAMPolicy):
         """The fitted latents of the batch's frames at ``offsets`` from the latent cache (training with
         ``latent_cache``), or None: the views are encoded."""
         c = self.config
-        if not (c.frozen_components == "fitted" and c.latent_cache and self.training and self._dataset_root and "index" in batch):
+        if not (c.latent_cache and self.training and "index" in batch):
             return None
         if self._latent_cache is None:
-            self._latent_cache = LatentCache.open(self._dataset_root, self.model.view_autoencoder, c.view_keys, c.view_size,
-                                                  self._cache_dir, views=self._decoded_views)
+            if c.frozen_components != "fitted" or self._dataset_root is None:
+                return None
+            self.attach_latent_cache(LatentCache.open(self._dataset_root, self.model.view_autoencoder, c.view_keys, c.view_size,
+                                                      self._cache_dir, views=self._decoded_views))
             self._decoded_views = None
         return self._latent_cache.lookup(batch["index"], offsets)
+
+    def attach_latent_cache(self, cache: LatentCache) -> None:
+        """Train on ``cache``'s latents (looked up by the batches' ``index``) instead of encoding the views;
+        with ``frozen_components=fitted`` the first training batch attaches the dataset's own."""
+        self._latent_cache = cache
 
     def _build_core_model(self, config: SkelWAMConfig) -> SkelWAMModel:
         dtype = _dtype_from_name(config.torch_dtype)
