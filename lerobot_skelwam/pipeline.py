@@ -4,6 +4,8 @@ Stage B from it) -> zero-shot ``lerobot-eval`` on the Franka source and target a
 trials -> the LIBERO-Cross10 report (Table 2 layout, per-suite figure, heatmap, rollout videos).
 
     skelwam-pipeline --output-dir outputs/demo                      # the embedded default (make demo)
+    skelwam-pipeline --output-dir outputs/small --demos 48 --preset skelwam_small --steps-a 2000 --steps-b 12000 \\
+        --batch-size 16 --robots all --trials 20 --episode-length 0 --methods skelwam,skelwam_wo_v,diffusion
     skelwam-pipeline --output-dir outputs/big --tasks cross_spatial --demos 50 --preset skelwam \\
         --steps-a 20000 --steps-b 20000 --robots all --trials 10 --episode-length 0
     skelwam-pipeline --output-dir outputs/demo --hub-prefix you/skelwam_demo [--hub-dry-run]
@@ -382,7 +384,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scenes", choices=("sampled", "init_state"), default=d.scenes,
                    help="where the demos are recorded: sampled scenes (default; held out from evaluation) or the init states")
     p.add_argument("--image-size", type=int, default=d.image_size)
-    p.add_argument("--preset", default=d.preset, help="policy_configs preset: skelwam_tiny or skelwam (paper size)")
+    p.add_argument("--preset", default=d.preset, help="policy_configs preset: skelwam_tiny (tests, make demo), skelwam_small "
+                   "(the CPU recipe: fitted view autoencoder, experts of width 128, cosine schedule; its own steps are "
+                   "--steps-a 2000 --steps-b 12000 --batch-size 16) or skelwam (paper size)")
     p.add_argument("--steps-a", type=int, default=d.steps_a)
     p.add_argument("--steps-b", type=int, default=d.steps_b)
     p.add_argument("--batch-size", type=int, default=d.batch_size)

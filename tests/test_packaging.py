@@ -54,7 +54,8 @@ def test_plain_wheel_ships_robot_and_policy_configs_and_works_outside_the_source
             "lerobot_skelwam/robots/feagine_a03/feagine_a03.py",
             "lerobot_skelwam/teleoperators/jaka_mini2_drag/jaka_mini2_drag.py"} <= set(names)
     presets = sorted(Path(n).stem for n in names if n.startswith("lerobot_skelwam/policy_configs/") and n.endswith(".json"))
-    assert presets == ["skelwam_stage_a", "skelwam_stage_b", "skelwam_tiny_stage_a", "skelwam_tiny_stage_b"]
+    assert presets == ["skelwam_small_stage_a", "skelwam_small_stage_b", "skelwam_stage_a", "skelwam_stage_b", "skelwam_tiny_stage_a",
+                       "skelwam_tiny_stage_b"]
     site = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)], check=True, capture_output=True)
     code = (

@@ -1,10 +1,12 @@
 """SkelWAM configuration: LeRobot registration, stage windows, ablation keys, clear errors, weight sources."""
 
+import json
 from pathlib import Path
 
 import pytest
 import torch
 
+from lerobot_skelwam._assets import policy_config_path
 from lerobot_skelwam.features import CANONICAL_EXTERNAL_VIEW, CANONICAL_WRIST_VIEW, NATIVE_EXTERNAL_VIEW
 from lerobot_skelwam.policies.skelwam import SkelWAMConfig
 from lerobot_skelwam.policies.skelwam.modeling_skelwam import SkelWAMPolicy
@@ -101,3 +103,12 @@ def test_the_scheduler_preset_is_lerobots_cosine_schedule_when_asked_for():
         schedule.step()
     assert rates[0] < 0.2 * config.optimizer_lr and max(rates) > 0.95 * config.optimizer_lr  # warm-up to the peak
     assert rates[-1] < 1.1 * config.scheduler_decay_lr  # decayed to the floor
+
+
+def test_the_small_cpu_recipe_fits_its_autoencoder_and_decays_its_rate():
+    for stage in ("a", "b"):
+        config = SkelWAMConfig.from_preset(f"skelwam_small_stage_{stage}")
+        assert config.stage == stage.upper() and config.frozen_components == "fitted"
+        assert config.action_dit_config["hidden_dim"] == config.video_dit_config["hidden_dim"] == 128
+        assert config.get_scheduler_preset().num_decay_steps == json.loads(
+            policy_config_path(f"skelwam_small_stage_{stage}").read_text())["steps"]
