@@ -109,6 +109,8 @@ def main() -> None:
 
     torch.manual_seed(0)
     overrides = {key: json.loads(value) for key, value in (s.split("=", 1) for s in args.set)}
+    if args.control == "blank_views":  # the cache holds the real frames' latents: encode the blanked views instead
+        overrides["latent_cache"] = False
     config = SkelWAMConfig.from_preset(args.preset, frozen_components=overrides.pop("frozen_components", "fitted"),
                                        optimizer_lr=args.lr, scheduler_warmup_steps=args.warmup, scheduler_decay_steps=args.steps,
                                        **overrides)
