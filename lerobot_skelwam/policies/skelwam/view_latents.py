@@ -107,14 +107,13 @@ def fitted_autoencoder(root: Path, keys: Sequence[str], size: tuple[int, int], c
                 "lr": lr, "seed": seed}
     tag = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
     path = Path(cache_dir) / dataset_fingerprint(root) / f"autoencoder-{tag}.safetensors"
-    autoencoder = ViewAutoencoder(tuple(channels))
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        autoencoder = ViewAutoencoder(tuple(channels))
     if path.is_file():
         autoencoder.load_state_dict(load_file(path))
         return autoencoder.requires_grad_(False), None
     views = DatasetViews(root, keys, size)
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(seed)
-        autoencoder = ViewAutoencoder(tuple(channels))
     losses = fit_view_autoencoder(autoencoder, views.frames, steps, batch_size, lr, seed)
     _save_atomically(autoencoder.state_dict(), path, {"settings": json.dumps(settings), "final_loss": f"{losses[-1]:.6f}"})
     return autoencoder, views
