@@ -99,6 +99,7 @@ class PipelineConfig:
     episode_length: int = 150  # control steps per episode; 0: LIBERO's per-suite length
     train_jobs: int = 1  # methods trained at once (up to one per core)
     checkpoints: int = 3  # checkpoints per training run: an interrupted run resumes from its last one
+    eval_samples: int = 0  # held-out frames per validation-loss pass (lerobot-train's max_eval_samples); 0: all
     eval_jobs: int = 1  # lerobot-eval cells at once (up to one per core)
     videos: int = 4  # rollout videos copied into the report
     device: str = "cpu"
@@ -189,14 +190,19 @@ class Pipeline:
         return True
 
     def _subprocess(self, name: str, cmd: list[str], total_steps: int | None = None, position: int = 0,
-                    threads: bool = False) -> None:
+                    threads: bool = False, resumed: int = 0) -> None:
         """Run a LeRobot CLI with its output in ``logs/<name>.log``; a tqdm bar (at ``position``) follows
-        its progress lines. ``threads``: it shares the cores with others (one intra-op thread)."""
+        its progress lines. ``threads``: it shares the cores with others (one intra-op thread). ``resumed``:
+        the step a training run goes on from; its log is appended to, after a ``RESUME_MARK`` line."""
+        from .training_curves import RESUME_MARK
+
         log = self.paths["logs"] / f"{name}.log"
         env = {**os.environ, "HF_HUB_OFFLINE": os.environ.get("HF_HUB_OFFLINE", "1")}
         env = shared_core_env(env) if threads else env
-        bar = tqdm(total=total_steps, desc=name, unit="step", position=position) if total_steps else None
-        with log.open("w") as f, child_process(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env) as proc:
+        bar = tqdm(total=total_steps, desc=name, unit="step", position=position, initial=resumed) if total_steps else None
+        with log.open("a" if resumed else "w", buffering=1) as f, child_process(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env) as proc:
+            if resumed:
+                f.write(f"\n{RESUME_MARK} {resumed}\n")
             for line in proc.stdout:
                 f.write(line)
                 done = steps_done(line)
@@ -256,23 +262,30 @@ class Pipeline:
     def _trained(self, run: tuple[str, str]) -> bool:
         return self._last_step(run) >= self._steps(*run)
 
-    @staticmethod
-    def _held_out(root: Path) -> list[str]:
-        """``lerobot-train``'s split for the converter's: its validation episodes are not trained on."""
+    def _held_out(self, root: Path, steps: int) -> list[str]:
+        """``lerobot-train``'s split for the converter's: its validation episodes are not trained on, and
+        their loss is logged (``eval_loss``) ten times a run."""
         from .dataset_converters.canonical_dataset import VALIDATION_FRACTION
 
         splits = json.loads((root / "meta" / "info.json").read_text()).get("splits", {})
-        return [f"--dataset.eval_split={VALIDATION_FRACTION}"] if "validation" in splits else []
+        if "validation" not in splits:
+            return []
+        return [f"--dataset.eval_split={VALIDATION_FRACTION}", f"--eval_steps={max(1, steps // 10)}",
+                f"--max_eval_samples={self.c.eval_samples}"]
+
+    @staticmethod
+    def _log_freq(steps: int) -> int:
+        return max(1, min(10, steps // 5))
 
     def _train_command(self, method: str, stage: str, out: Path) -> tuple[list[str], int]:
         steps = self._steps(method, stage)
         if method == "diffusion":
             data = [f"--dataset.repo_id={self.c.repo_id}_native", f"--dataset.root={self.paths['native']}", *DIFFUSION_ARGS,
-                    *self._held_out(self.paths["native"])]
+                    *self._held_out(self.paths["native"], steps)]
         else:
             data = [f"--config_path={policy_config_path(f'{self.c.preset}_stage_{stage}')}", f"--dataset.repo_id={self.c.repo_id}",
                     f"--dataset.root={self.paths['dataset']}", f"--policy.view_size=[{self.c.image_size},{self.c.image_size}]",
-                    *self._held_out(self.paths["dataset"])]
+                    *self._held_out(self.paths["dataset"], steps)]
             if method == "skelwam_wo_v":
                 data.append("--policy.skeleton_views=false")
             if stage == "b":
@@ -280,7 +293,7 @@ class Pipeline:
         cli = str(Path(sys.executable).with_name("lerobot-train"))
         return [cli, *data, f"--output_dir={out}", f"--steps={steps}", f"--batch_size={self.c.batch_size}",
                 f"--num_workers={self.c.num_workers}",
-                f"--save_freq={max(1, steps // self.c.checkpoints)}", f"--log_freq={max(1, min(10, steps // 5))}", f"--policy.device={self.c.device}",
+                f"--save_freq={max(1, steps // self.c.checkpoints)}", f"--log_freq={self._log_freq(steps)}", f"--policy.device={self.c.device}",
                 "--wandb.enable=false"], steps
 
     def stage_train(self) -> None:
@@ -303,7 +316,7 @@ class Pipeline:
                     cmd = [cmd[0], f"--config_path={out / CHECKPOINT / 'train_config.json'}", "--resume=true"]
                 else:
                     shutil.rmtree(out, ignore_errors=True)  # lerobot-train refuses a used folder
-                self._subprocess(name, cmd, steps, position, threads=self.c.train_jobs > 1)
+                self._subprocess(name, cmd, steps, position, threads=self.c.train_jobs > 1, resumed=done)
 
         for _ in in_parallel(train, [(i, m, s) for i, (m, s) in enumerate(chains.items())], self.c.train_jobs):
             pass
@@ -343,10 +356,24 @@ class Pipeline:
         write_report(self.paths["eval"] / RESULTS_FILE, report_dir)
         with (report_dir / "report.md").open("a") as f:
             f.write("\n" + self.data_statement() + "\n")
+            if self.write_training_curves(report_dir / "training_curves.png"):
+                f.write("\n## Training\n\nTraining and held-out validation loss per run: ![](training_curves.png)\n")
         videos = [v for m in self.c.methods for v in sorted((self.paths["eval"] / "runs" / m).glob("*/videos/*/eval_episode_0.mp4"))]
         (report_dir / "videos").mkdir(exist_ok=True)
         for video in videos[: self.c.videos]:  # runs/<method>/<robot>-<task>/videos/<group>/eval_episode_0.mp4
             shutil.copy2(video, report_dir / "videos" / f"{video.parents[3].name}-{video.parents[2].name}.mp4")
+
+    def write_training_curves(self, path: Path) -> Path | None:
+        """Each training run's loss and held-out validation loss, one panel a run (None: no logs yet)."""
+        from .training_curves import plot_training_curves, read_training_log
+
+        runs = {}
+        for method, stage in self.training_runs():
+            name = f"train_{method}" + (f"_stage_{stage}" if stage else "")
+            log = self.paths["logs"] / f"{name}.log"
+            if log.is_file():
+                runs[name.removeprefix("train_")] = read_training_log(log, self._log_freq(self._steps(method, stage)))
+        return plot_training_curves(runs, path) if runs else None
 
     def data_statement(self) -> str:
         """What the policies were trained on and what they were evaluated on (the report's last section)."""
@@ -399,6 +426,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--train-jobs", type=int, default=d.train_jobs, help="methods trained at once (up to one per core)")
     p.add_argument("--checkpoints", type=int, default=d.checkpoints,
                    help="checkpoints per training run (an interrupted run resumes from its last one)")
+    p.add_argument("--eval-samples", type=int, default=d.eval_samples,
+                   help="held-out frames in each validation-loss pass (0: all of the held-out episodes)")
     p.add_argument("--eval-jobs", type=int, default=d.eval_jobs, help="lerobot-eval cells at once (up to one per core)")
     p.add_argument("--videos", type=int, default=d.videos)
     p.add_argument("--device", default=d.device)

@@ -3,6 +3,7 @@ then B -> lerobot-eval with paired trials -> report -> staged Hub uploads; every
 against the others, and a rerun skips every finished stage."""
 
 import json
+import math
 import shutil
 
 import pytest
@@ -11,10 +12,11 @@ from safetensors import safe_open
 
 from lerobot_skelwam.hub import EVAL_REPORT, repo_ids
 from lerobot_skelwam.pipeline import CHECKPOINT, main, steps_done
+from lerobot_skelwam.training_curves import read_training_log
 
 ARGS = ["--demos", "2", "--steps-a", "4", "--steps-b", "4", "--batch-size", "2", "--robots", "ur5e", "--trials", "1",
         "--episode-length", "6", "--videos", "1", "--methods", "skelwam,skelwam_wo_v,diffusion", "--train-jobs", "2",
-        "--num-workers", "0", "--checkpoints", "2", "--hub-prefix", "tester/skelwam_demo", "--hub-dry-run"]
+        "--num-workers", "0", "--checkpoints", "2", "--eval-samples", "2", "--hub-prefix", "tester/skelwam_demo", "--hub-dry-run"]
 METHODS = ("diffusion", "skelwam", "skelwam_wo_v")
 
 
@@ -114,6 +116,13 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys, monkeypatch):
         assert (out / "report" / name).stat().st_size > 0
     # the converter's validation episode is held out of training (LeRobot's own eval_split)
     assert "Train/eval split: 1 train, 1 eval" in (out / "logs" / "train_skelwam_stage_a.log").read_text()
+    # ... and its loss is logged beside the training loss, every step of these 4-step runs, and drawn
+    for name in ("skelwam_stage_a", "skelwam_stage_b", "skelwam_wo_v_stage_b", "diffusion"):
+        curves = read_training_log(out / "logs" / f"train_{name}.log", log_freq=1)
+        steps = 8 if name == "diffusion" else 4
+        assert [s for s, _ in curves["train"]] == [s for s, _ in curves["eval"]] == list(range(1, steps + 1)), name
+        assert all(math.isfinite(v) and v > 0 for _, v in curves["train"] + curves["eval"]), name
+    assert (out / "report" / "training_curves.png").stat().st_size > 0 and "training_curves.png" in (out / "report" / "report.md").read_text()
     # the demos come from sampled scenes, and the report says so beside what was evaluated
     data = (out / "report" / "report.md").read_text().split("## Data")[1]
     assert "placement samplers drew" in data and "no evaluated trial is a training scene" in data and "paired trials 0-0" in data
@@ -167,6 +176,8 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys, monkeypatch):
     kept = (run / "000002" / "pretrained_model" / "model.safetensors").stat().st_mtime_ns
     main(["--output-dir", str(out), *ARGS, "--stages", "train"])
     assert "skelwam_wo_v_stage_b: resuming from step 2" in capsys.readouterr().out
+    resumed = read_training_log(out / "logs" / "train_skelwam_wo_v_stage_b.log", log_freq=1)  # steps 3-4 logged again
+    assert [s for s, _ in resumed["train"]] == [s for s, _ in resumed["eval"]] == [1, 2, 3, 4]
     assert json.loads((run / "last" / "training_state" / "training_step.json").read_text())["step"] == 4
     assert (run / "000004" / "pretrained_model" / "model.safetensors").is_file()
     assert (run / "000002" / "pretrained_model" / "model.safetensors").stat().st_mtime_ns == kept  # not started afresh

@@ -84,17 +84,36 @@ def test_cached_latents_are_the_encoded_ones_and_the_cache_is_keyed(dataset_root
     meta = LeRobotDataset("local/fitted", root=dataset_root).meta
     config = _fitted_config(stage, tmp_path)
     policy = SkelWAMPolicy(config, dataset_stats=meta.stats, dataset_meta=meta)
-    data = LeRobotDataset("local/fitted", root=dataset_root, delta_timestamps=resolve_delta_timestamps(config, meta))
-    batch = torch.utils.data.default_collate([data[i] for i in (0, 13, FRAMES - 1, FRAMES, 2 * FRAMES - 3)])
+    frames = (0, 13, FRAMES - 1, FRAMES, 2 * FRAMES - 3)  # near both episodes' ends: padded windows
+
+    def batch_of(config):
+        data = LeRobotDataset("local/fitted", root=dataset_root, delta_timestamps=resolve_delta_timestamps(config, meta))
+        return torch.utils.data.default_collate([data[i] for i in frames])
+
+    # with the cache, LeRobot decodes the current frames only; encoding needs Stage A's whole window
+    encoding = _fitted_config(stage, tmp_path, latent_cache=False)
+    assert config.observation_delta_indices is None and encoding.observation_delta_indices == (
+        [0, 4, 8, 12, 16, 20, 24, 28, 32] if stage == "A" else None)
+    batch, window_batch = batch_of(config), batch_of(encoding)
     policy.train()
-    offsets = key_frame_offsets(config.observation_delta_indices) if stage == "A" else [0]
+    offsets = key_frame_offsets(config.video_delta_indices) if stage == "A" else [0]
     cached = policy._cached_latents(batch, offsets)
-    views = policy._views(batch)
+    views = policy._views(window_batch)
     encoded = policy.model._encode_video_latents(views if views.ndim == 5 else views[:, :, None])
     assert cached.shape == encoded.shape
     torch.testing.assert_close(cached, encoded, atol=1e-5, rtol=0)
-    loss, _ = policy.forward(batch)
-    assert torch.isfinite(loss)
+    # the training loss from the cache is the one from the encoded window, padding included
+    twin = SkelWAMPolicy(encoding, dataset_stats=meta.stats, dataset_meta=meta)
+    twin.load_state_dict(policy.state_dict())
+    losses = []
+    for trained, data in ((policy, batch), (twin, window_batch)):
+        trained.train()
+        torch.manual_seed(1)
+        losses.append(trained.forward(data)[0])
+    torch.testing.assert_close(losses[0], losses[1], atol=1e-5, rtol=1e-5)
+    if stage == "A":
+        padded = window_batch[f"{CANONICAL_EXTERNAL_VIEW}_is_pad"]
+        assert padded.any() and torch.equal(policy._latent_cache.is_pad(batch["index"], config.video_delta_indices), padded)
 
     folder = tmp_path / dataset_fingerprint(dataset_root)
     fits = sorted(folder.glob("autoencoder-*.safetensors"))

@@ -190,8 +190,19 @@ class SkelWAMConfig(FastWAMConfig):
 
     @property
     def observation_delta_indices(self) -> list[int] | None:
-        # Stage A supervises future video at offsets 0, 4, ..., 32; Stage B reads the current frame only.
-        return super().observation_delta_indices if self.stage == "A" else None
+        """Frames LeRobot's dataset stacks per sample: Stage A's video window when it encodes the frames;
+        none (the current frame) in Stage B, or when Stage A reads the window's latents from the cache."""
+        return self.video_delta_indices if self.stage == "A" and not self.reads_latent_cache else None
+
+    @property
+    def video_delta_indices(self) -> list[int]:
+        """Stage A's supervised video window: frame offsets 0..32 (FastWAM's; latents at 0, 4, ..., 32)."""
+        return super().observation_delta_indices
+
+    @property
+    def reads_latent_cache(self) -> bool:
+        """Training takes the views' latents from the fitted autoencoder's cache, by frame ``index``."""
+        return self.frozen_components == "fitted" and self.latent_cache
 
     @property
     def supervised_action_dims(self) -> list[int]:

@@ -296,6 +296,7 @@ class SkelWAMPolicy(FastWAMPolicy):
         root = getattr(kwargs.get("dataset_meta"), "root", None)
         self._dataset_root = Path(root) if root is not None else None
         self._latent_cache: LatentCache | None = None
+        self._prompt_contexts: dict[str, tuple[Tensor, Tensor]] = {}  # instruction -> its encoding (frozen encoder)
         self._decoded_views = None  # the frames decoded for fitting, kept until the latent cache is built
         if config.frozen_components == "fitted" and not (_LOADING_CHECKPOINT.get() or config.pretrained_path):
             self._fit_view_autoencoder()
@@ -330,7 +331,7 @@ class SkelWAMPolicy(FastWAMPolicy):
         """The fitted latents of the batch's frames at ``offsets`` from the latent cache (training with
         ``latent_cache``), or None: the views are encoded."""
         c = self.config
-        if not (c.latent_cache and self.training and "index" in batch):
+        if not (c.latent_cache and "index" in batch):  # dataset batches carry ``index``; live observations do not
             return None
         if self._latent_cache is None:
             if c.frozen_components != "fitted" or self._dataset_root is None:
@@ -440,10 +441,18 @@ class SkelWAMPolicy(FastWAMPolicy):
         return concatenate_views(batch, self.config.view_keys, self.config.view_size)
 
     def _context(self, batch: dict[str, Any]) -> tuple[Tensor, Tensor]:
+        """The frozen text encoder's (B, L, text_dim) context and mask for the batch's instructions, each
+        distinct instruction encoded once per policy (tokenising alone was 60% of a small-recipe step)."""
         prompt = _prompt_from_batch(batch=batch, config=self.config)
         if prompt is None:
             raise KeyError("SkelWAM needs the language instruction in the batch (`task`).")
-        return self.model.encode_prompt(prompt)
+        prompts = [prompt] if isinstance(prompt, str) else list(prompt)
+        new = [p for p in dict.fromkeys(prompts) if p not in self._prompt_contexts]
+        if new:
+            context, mask = self.model.encode_prompt(new)
+            self._prompt_contexts.update({p: (context[i], mask[i]) for i, p in enumerate(new)})
+        device = self.model.device
+        return tuple(torch.stack([self._prompt_contexts[p][k] for p in prompts]).to(device) for k in (0, 1))
 
     def _current_state(self, batch: dict[str, Tensor]) -> Tensor:
         state = batch[OBS_STATE]
@@ -462,8 +471,17 @@ class SkelWAMPolicy(FastWAMPolicy):
         context, context_mask = self._context(batch)
         views = self._views(batch)
         if self.config.stage == "A":
-            if views.ndim != 5:
-                raise ValueError("Stage A needs a frame stack per view (observation_delta_indices); got single frames.")
+            window = self.config.video_delta_indices
+            latents = self._cached_latents(batch, key_frame_offsets(window))
+            if views.ndim == 5:
+                image_is_pad = batch.get(f"{self.config.view_keys[0]}_is_pad")
+            elif latents is not None:  # the cache holds the window: FastWAM reads only the stack's shape
+                views = views[:, :, None].expand(-1, -1, len(window), -1, -1)
+                image_is_pad = self._latent_cache.is_pad(batch["index"], window).to(views.device)
+            else:
+                raise ValueError("Stage A needs a frame stack per view (observation_delta_indices), or the latent cache "
+                                 "(frozen_components='fitted', batches with `index`, a dataset or attached cache); "
+                                 "got single frames.")
             sample = {
                 "video": views,
                 "context": context,
@@ -471,8 +489,8 @@ class SkelWAMPolicy(FastWAMPolicy):
                 "proprio": state[:, None],
                 "action": chunk,
                 "action_is_pad": batch.get("action_is_pad"),
-                "image_is_pad": batch.get(f"{self.config.view_keys[0]}_is_pad"),
-                "latents": self._cached_latents(batch, key_frame_offsets(self.config.observation_delta_indices)),
+                "image_is_pad": image_is_pad,
+                "latents": latents,
             }
             return self.model.stage_a_loss(sample)
         if views.ndim == 5:

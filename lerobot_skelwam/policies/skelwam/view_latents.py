@@ -143,17 +143,26 @@ class LatentCache:
         _save_atomically(tensors, path, {"dataset": str(root), "views": ",".join(keys)})
         return cls(**tensors)
 
-    def lookup(self, index: Tensor, offsets: Sequence[int]) -> Tensor:
-        """Latents (B, 48, len(offsets), h, w) of frames ``index + offset``, held at the episode's ends as
-        LeRobot holds padded frames; an index not in the cache is refused."""
+    def _frames(self, index: Tensor, offsets: Sequence[int]) -> tuple[Tensor, Tensor]:
+        """Global indices (B, len(offsets)) of frames ``index + offset`` held at the episode's ends, as
+        LeRobot holds padded frames, and which of them are padding; an index not in the cache is refused."""
         index = index.reshape(-1).long().cpu()
         rows = torch.searchsorted(self.index, index).clamp(max=len(self.index) - 1)
         if not torch.equal(self.index[rows], index):
             raise KeyError(f"frames {index[self.index[rows] != index].tolist()[:5]} are not in the latent cache "
                            "(it was built for another dataset)")
-        start, stop = self.episode_from[rows], self.episode_to[rows]
-        wanted = torch.stack([torch.minimum(torch.maximum(index + o, start), stop - 1) for o in offsets], dim=1)
-        return self.latents[torch.searchsorted(self.index, wanted)].permute(0, 2, 1, 3, 4)
+        wanted = index[:, None] + torch.as_tensor(list(offsets), dtype=torch.long)[None]
+        held = torch.minimum(torch.maximum(wanted, self.episode_from[rows, None]), self.episode_to[rows, None] - 1)
+        return held, held != wanted
+
+    def lookup(self, index: Tensor, offsets: Sequence[int]) -> Tensor:
+        """Latents (B, 48, len(offsets), h, w) of frames ``index + offset`` (held at the episode's ends)."""
+        held, _ = self._frames(index, offsets)
+        return self.latents[torch.searchsorted(self.index, held)].permute(0, 2, 1, 3, 4)
+
+    def is_pad(self, index: Tensor, offsets: Sequence[int]) -> Tensor:
+        """(B, len(offsets)) bool: frame ``index + offset`` lies outside its episode (LeRobot's ``*_is_pad``)."""
+        return self._frames(index, offsets)[1]
 
 
 def key_frame_offsets(delta_indices: Sequence[int] | None) -> list[int]:
