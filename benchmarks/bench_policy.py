@@ -128,13 +128,14 @@ def training_step_time(policy: SkelWAMPolicy, batch: dict, repeats: int, device:
 
 
 def bench_latent_cache(repeats: int, batch_size: int = 16, frames: int = 512) -> None:
-    """Training steps per second of the tiny config at 64-px views: the seeded random Wan VAE (``local``)
-    and the fitted view autoencoder encoding every step, against the fitted one's latent cache."""
+    """Training steps per second of the small CPU recipe (``policy_configs/skelwam_small_stage_*``, 64-px
+    views): the seeded random Wan VAE (``local``) and the fitted view autoencoder encoding every step,
+    against the fitted one's latent cache."""
     for stage in ("A", "B"):
         times = {}
         for name, source, cached in (("local, encoding", "local", False), ("fitted, encoding", "fitted", False),
                                      ("fitted, latent cache", "fitted", True)):
-            config = SkelWAMConfig.from_preset(f"skelwam_tiny_stage_{stage.lower()}", view_size=(64, 64), frozen_components=source)
+            config = SkelWAMConfig.from_preset(f"skelwam_small_stage_{stage.lower()}", frozen_components=source)
             config.pretrained_path = "benchmark"  # timing only: no fitting, Stage B's start-from-A check passed
             policy = SkelWAMPolicy(config)
             batch = batch_for(config, batch_size, "cpu")
@@ -145,7 +146,7 @@ def bench_latent_cache(repeats: int, batch_size: int = 16, frames: int = 512) ->
                                                        torch.full((frames,), frames)))
             times[name] = training_step_time(policy, batch, repeats, "cpu")
         line = ", ".join(f"{name} {1 / t:.2f} steps/s ({1e3 * t:.0f} ms)" for name, t in times.items())
-        print(f"[latent cache] Stage {stage}, batch {batch_size}, 64-px views: {line}; cache vs fitted encoding "
+        print(f"[latent cache] small recipe, Stage {stage}, batch {batch_size}, 64-px views: {line}; cache vs fitted encoding "
               f"{times['fitted, encoding'] / times['fitted, latent cache']:.2f}x, vs local "
               f"{times['local, encoding'] / times['fitted, latent cache']:.2f}x")
 

@@ -64,10 +64,13 @@ def _newer(path: Path, than: Path) -> bool:
     return path.is_file() and (not than.is_file() or path.stat().st_mtime_ns >= than.stat().st_mtime_ns)
 
 
-def steps_done(line: str) -> int | None:
-    """Steps done so far from a line of ``lerobot-train``'s output: its tqdm bar (``| 1850/3000 [``) or
-    a log line's ``step:`` (exact below 1000 only: LeRobot writes ``step:2K`` above)."""
-    match = re.search(r"\|\s*(\d+)/\d+\s*\[", line) or re.search(r"\bstep:(\d+)\b", line)
+def steps_done(line: str, resumed: int = 0) -> int | None:
+    """Steps done so far from a line of ``lerobot-train``'s output: its ``Training:`` tqdm bar
+    (``| 1850/3000 [``, counted from ``resumed`` in a resumed run) or a log line's ``step:`` (exact
+    below 1000 only: LeRobot writes ``step:2K`` above)."""
+    if match := re.search(r"Training:[^|]*\|[^|]*\|\s*(\d+)/\d+\s*\[", line):
+        return resumed + int(match.group(1))
+    match = re.search(r"\bstep:(\d+)\b", line)
     return int(match.group(1)) if match else None
 
 
@@ -205,7 +208,7 @@ class Pipeline:
                 f.write(f"\n{RESUME_MARK} {resumed}\n")
             for line in proc.stdout:
                 f.write(line)
-                done = steps_done(line)
+                done = steps_done(line, resumed)
                 if bar is not None and done is not None:
                     bar.update(done - bar.n)
             code = proc.wait()
@@ -334,19 +337,22 @@ class Pipeline:
                  for n in range(self.c.trials)]
         return all(cell in done for cell in cells)
 
-    def stage_eval(self) -> None:
-        from .envs.cross10_protocol import run_protocol
-
+    def eval_args(self, method: str, policy: Path) -> list[str]:
+        """``lerobot-eval``'s arguments for ``method``'s saved ``policy`` through its interface (SkelWAM
+        variants: skeleton chunks; the baseline: end-effector actions on native views)."""
         interface = {"skelwam": ["--env.action_type=skeleton"],
                      "skelwam_wo_v": ["--env.action_type=skeleton", "--env.observation_mode=native"],
                      "diffusion": ["--env.action_type=eef", "--env.observation_mode=native"]}
+        args = [f"--policy.path={policy}", f"--policy.device={self.c.device}", *interface[method],
+                f"--env.observation_height={self.c.image_size}", f"--env.observation_width={self.c.image_size}"]
+        return args + ([f"--env.episode_length={self.c.episode_length}"] if self.c.episode_length else [])
+
+    def stage_eval(self) -> None:
+        from .envs.cross10_protocol import run_protocol
+
         for method in self.c.methods:
-            args = [f"--policy.path={self.checkpoint(method)}", f"--policy.device={self.c.device}", *interface[method],
-                    f"--env.observation_height={self.c.image_size}", f"--env.observation_width={self.c.image_size}"]
-            if self.c.episode_length:
-                args.append(f"--env.episode_length={self.c.episode_length}")
-            run_protocol(method, self.paths["eval"], self.c.robot_list(), self.c.tasks, self.c.trials, args,
-                         videos=self.c.videos > 0, jobs=self.c.eval_jobs)
+            run_protocol(method, self.paths["eval"], self.c.robot_list(), self.c.tasks, self.c.trials,
+                         self.eval_args(method, self.checkpoint(method)), videos=self.c.videos > 0, jobs=self.c.eval_jobs)
 
     def stage_report(self) -> None:
         from .envs.cross10_protocol import RESULTS_FILE

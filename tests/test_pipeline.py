@@ -214,4 +214,6 @@ def test_training_progress_is_read_from_lerobot_trains_bar_and_log_lines():
                       "step:2K smpl:7K ep:55 epch:1.08 loss:0.218") == 1850
     assert steps_done("INFO 2026-12-15 05:49:42 ot_train.py:641 step:640 smpl:3K ep:20 loss:0.808") == 640
     assert steps_done("INFO ot_train.py:641 step:2K smpl:6K") is None  # rounded: not a step count
+    assert steps_done("Training:   6%|▋         | 84/1334 [00:35<06:56,  3.00step/s]", resumed=666) == 750
+    assert steps_done("fitting the view autoencoder:  31%|███▏      | 469/1500 [00:33<01:12, 14.23step/s]") is None
     assert steps_done("Svt[info]: SVT [config]: preset / tune") is None
