@@ -17,14 +17,15 @@ from dataclasses import fields
 from pathlib import Path
 
 
-def pipeline_of(run: Path):
-    """The ``Pipeline`` that wrote ``run`` (its settings from ``pipeline.json``)."""
+def pipeline_of(run: Path, **evaluation):
+    """The ``Pipeline`` that wrote ``run``: its settings from ``pipeline.json`` (as its last finished stage
+    saved them), the evaluation's from ``evaluation``."""
     from lerobot_skelwam.pipeline import Pipeline, PipelineConfig
 
     saved = json.loads((run / "pipeline.json").read_text())["config"]
     names = {f.name for f in fields(PipelineConfig)}
     settings = {k: tuple(v) if isinstance(v, list) else v for k, v in saved.items() if k in names}
-    return Pipeline(PipelineConfig(**{**settings, "output_dir": run}))
+    return Pipeline(PipelineConfig(**{**settings, **evaluation, "output_dir": run}))
 
 
 def checkpoints(run: Path, method: str) -> dict[int, Path]:
@@ -57,6 +58,8 @@ def main() -> None:
     parser.add_argument("--method", default="skelwam", choices=("skelwam", "skelwam_wo_v", "diffusion"))
     parser.add_argument("--robot", default="panda")
     parser.add_argument("--trials", type=int, default=20)
+    parser.add_argument("--episode-length", type=int, default=0, help="control steps per episode (0: LIBERO's per-suite length)")
+    parser.add_argument("--device", default="cpu")
     parser.add_argument("--jobs", type=int, default=1, help="lerobot-eval cells at once")
     args = parser.parse_args()
 
@@ -64,7 +67,8 @@ def main() -> None:
     from lerobot_skelwam.envs.cross10_report import read_results, wilson_interval
     from lerobot_skelwam.jobs import in_parallel
 
-    pipeline, out = pipeline_of(args.run), args.run / "eval_steps"
+    pipeline = pipeline_of(args.run, episode_length=args.episode_length, device=args.device)
+    out = args.run / "eval_steps"
     saved = checkpoints(args.run, args.method)
 
     def outcomes(results: Path, method: str, identity: str) -> list[bool]:
