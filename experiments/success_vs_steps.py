@@ -45,7 +45,7 @@ def plot(rows: list[dict], path: Path, title: str) -> None:
     high = [r["wilson_95"][1] - r["success"] for r in rows]
     fig, ax = plt.subplots(figsize=(5, 3.4))
     ax.errorbar(steps, rate, yerr=[low, high], fmt="o-", capsize=4)
-    ax.set(xlabel="training steps", ylabel="success % (95% Wilson)", ylim=(-2, 102), title=title)
+    ax.set(xlabel="Stage B training steps", ylabel="success % (95% Wilson)", ylim=(-2, 102), xticks=steps, title=title)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
