@@ -249,6 +249,11 @@ class Pipeline:
         """(method, stage) in training order: Stage A before Stage B of each SkelWAM variant."""
         return [(m, s) for m in self.c.methods for s in (("",) if m == "diffusion" else ("a", "b"))]
 
+    @staticmethod
+    def _run_name(method: str, stage: str) -> str:
+        """A training run's name: its log is ``logs/<name>.log``."""
+        return f"train_{method}" + (f"_stage_{stage}" if stage else "")
+
     def _run_dir(self, method: str, stage: str) -> Path:
         return self.paths["train"] / method / (f"stage_{stage}" if stage else "")
 
@@ -307,7 +312,7 @@ class Pipeline:
 
         def train(position: int, method: str, stages: list[str]) -> None:
             for stage in stages:
-                name = f"train_{method}" + (f"_stage_{stage}" if stage else "")
+                name = self._run_name(method, stage)
                 if self._trained((method, stage)):
                     print(f"[train] {name}: done already, skipped", flush=True)
                     continue
@@ -375,7 +380,7 @@ class Pipeline:
 
         runs = {}
         for method, stage in self.training_runs():
-            name = f"train_{method}" + (f"_stage_{stage}" if stage else "")
+            name = self._run_name(method, stage)
             log = self.paths["logs"] / f"{name}.log"
             if log.is_file():
                 runs[name.removeprefix("train_")] = read_training_log(log, self._log_freq(self._steps(method, stage)))
