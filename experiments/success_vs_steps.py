@@ -6,7 +6,8 @@ the same paired held-out trials (issue 18, item 5: "under-trained" as a measured
 Each checkpoint ``train/<method>/stage_b/checkpoints/<step>`` is evaluated through the pipeline's own
 ``lerobot-eval`` arguments into ``<run>/eval_steps/<step>`` (resumable: a finished cell is kept); the
 checkpoint the pipeline's eval stage already evaluated (the same weights) is read from ``<run>/eval``.
-Writes ``success_vs_steps.json`` and ``success_vs_steps.png`` into ``<run>/eval_steps``.
+Writes ``success_vs_steps.json`` and ``success_vs_steps.png`` into ``<run>/eval_steps``; with
+``--n-action-steps N`` (states executed of each chunk) into ``<run>/eval_steps_n<N>``.
 """
 
 from __future__ import annotations
@@ -61,14 +62,15 @@ def main() -> None:
     parser.add_argument("--episode-length", type=int, default=0, help="control steps per episode (0: LIBERO's per-suite length)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--jobs", type=int, default=1, help="lerobot-eval cells at once")
+    parser.add_argument("--n-action-steps", type=int, default=0, help="states of each chunk executed (0: each checkpoint's)")
     args = parser.parse_args()
 
     from lerobot_skelwam.envs.cross10_protocol import RESULTS_FILE, checkpoint_identity, run_protocol
     from lerobot_skelwam.envs.cross10_report import read_results, wilson_interval
     from lerobot_skelwam.jobs import in_parallel
 
-    pipeline = pipeline_of(args.run, episode_length=args.episode_length, device=args.device)
-    out = args.run / "eval_steps"
+    pipeline = pipeline_of(args.run, episode_length=args.episode_length, device=args.device, n_action_steps=args.n_action_steps)
+    out = args.run / ("eval_steps" + (f"_n{args.n_action_steps}" if args.n_action_steps else ""))
     saved = checkpoints(args.run, args.method)
 
     def outcomes(results: Path, method: str, identity: str) -> list[bool]:

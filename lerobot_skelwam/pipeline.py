@@ -100,6 +100,7 @@ class PipelineConfig:
     robots: str = DEFAULT_ROBOTS  # registry names, or "all" (source + ten targets)
     trials: int = 2  # paired trials per (robot, task)
     episode_length: int = 150  # control steps per episode; 0: LIBERO's per-suite length
+    n_action_steps: int = 0  # states of each chunk a SkelWAM variant executes before replanning; 0: its checkpoint's
     train_jobs: int = 1  # methods trained at once (up to one per core)
     checkpoints: int = 3  # checkpoints per training run: an interrupted run resumes from its last one
     eval_samples: int = 0  # held-out frames per validation-loss pass (lerobot-train's max_eval_samples); 0: all
@@ -126,6 +127,8 @@ class PipelineConfig:
             raise ValueError(f"num_workers must be at least 0, got {self.num_workers}")
         if self.checkpoints < 1:
             raise ValueError(f"checkpoints must be at least 1 (the final one), got {self.checkpoints}")
+        if self.n_action_steps < 0:  # the policy's config bounds it by its chunk (lerobot-eval says so)
+            raise ValueError(f"n_action_steps must be at least 0 (0: the checkpoint's own), got {self.n_action_steps}")
 
     def robot_list(self) -> list[str]:
         if self.robots == "all":
@@ -350,6 +353,8 @@ class Pipeline:
                      "diffusion": ["--env.action_type=eef", "--env.observation_mode=native"]}
         args = [f"--policy.path={policy}", f"--policy.device={self.c.device}", *interface[method],
                 f"--env.observation_height={self.c.image_size}", f"--env.observation_width={self.c.image_size}"]
+        if self.c.n_action_steps and method != "diffusion":
+            args.append(f"--policy.n_action_steps={self.c.n_action_steps}")
         return args + ([f"--env.episode_length={self.c.episode_length}"] if self.c.episode_length else [])
 
     def stage_eval(self) -> None:
@@ -434,6 +439,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", default=d.robots, help="evaluated arms, comma-separated, or 'all'")
     p.add_argument("--trials", type=int, default=d.trials, help="paired trials per (robot, task)")
     p.add_argument("--episode-length", type=int, default=d.episode_length, help="0: LIBERO's per-suite length")
+    p.add_argument("--n-action-steps", type=int, default=d.n_action_steps,
+                   help="states of each chunk SkelWAM executes before replanning at evaluation (0: the checkpoint's)")
     p.add_argument("--train-jobs", type=int, default=d.train_jobs, help="methods trained at once (up to one per core)")
     p.add_argument("--checkpoints", type=int, default=d.checkpoints,
                    help="checkpoints per training run (an interrupted run resumes from its last one)")

@@ -194,6 +194,20 @@ def test_pipeline_config_rejects_more_demos_than_initial_states(tmp_path):
         PipelineConfig(output_dir=tmp_path, demos=0)
 
 
+def test_an_execution_horizon_reaches_the_skelwam_evaluations_only(tmp_path):
+    """``--n-action-steps`` overrides how many states of each chunk the SkelWAM variants execute; the
+    diffusion baseline keeps its own (8 of 16), and 0 keeps each checkpoint's."""
+    from lerobot_skelwam.pipeline import Pipeline, PipelineConfig
+
+    pipeline = Pipeline(PipelineConfig(output_dir=tmp_path, n_action_steps=20))
+    for method in ("skelwam", "skelwam_wo_v"):
+        assert "--policy.n_action_steps=20" in pipeline.eval_args(method, tmp_path / method)
+    assert not any("n_action_steps" in a for a in pipeline.eval_args("diffusion", tmp_path / "diffusion"))
+    assert not any("n_action_steps" in a for a in Pipeline(PipelineConfig(output_dir=tmp_path)).eval_args("skelwam", tmp_path))
+    with pytest.raises(ValueError, match="n_action_steps must be at least 0"):
+        PipelineConfig(output_dir=tmp_path, n_action_steps=-1)
+
+
 def test_data_loader_workers_are_sized_to_the_cores(tmp_path, monkeypatch):
     """lerobot-train gets the cores per training job less one (at most 4): 1 on a 2-core machine, where
     LeRobot's default of 4 oversubscribes the CPU."""

@@ -40,13 +40,17 @@ EPISODE_LOG = "episodes.jsonl"  # the env's own record of each episode in a cell
 
 def checkpoint_identity(eval_args: list[str]) -> str | None:
     """What ``--policy.path`` evaluates: for a local checkpoint the sha256 (first 16 hex digits) of its
-    ``config.json`` and ``model.safetensors``, for a Hub id the id itself; None without a path."""
+    ``config.json`` and ``model.safetensors``, for a Hub id the id itself; None without a path. Other
+    ``--policy.*`` overrides but the device (``--policy.n_action_steps=20``) change what is evaluated:
+    they are folded into the identity."""
     path = next((a.split("=", 1)[1] for a in eval_args if a.startswith("--policy.path=")), None)
     if path is None:
         return None
+    overrides = sorted(a for a in eval_args if a.startswith("--policy.") and not a.startswith(("--policy.path=", "--policy.device=")))
+    digest = hashlib.sha256("\0".join(overrides).encode())
     folder = Path(path)
     if not folder.exists():
-        return f"hub:{path}"
+        return f"hub:{path}" + (f":{digest.hexdigest()[:16]}" if overrides else "")
     files = [folder / "config.json", folder / "model.safetensors"]
     missing = [f.name for f in files if not f.is_file()]
     if missing:
@@ -56,6 +60,8 @@ def checkpoint_identity(eval_args: list[str]) -> str | None:
         with f.open("rb") as stream:
             for block in iter(lambda: stream.read(1 << 20), b""):
                 digest.update(block)
+    for override in overrides:
+        digest.update(b"\0" + override.encode())
     return digest.hexdigest()[:16]
 
 

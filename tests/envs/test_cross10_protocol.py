@@ -69,6 +69,10 @@ def test_bad_method_names_and_another_checkpoints_records_are_refused_before_any
                                                     "success": True, "checkpoint": "0123456789abcdef"}) + "\n")
     with pytest.raises(ValueError, match=f"another checkpoint \\(0123456789abcdef\\); this run evaluates {identity}"):
         cross10_protocol.run_protocol("m", out, ["ur5e"], "cross_goal_8", 1, [f"--policy.path={checkpoint}"])
+    # the device does not change what is evaluated; an execution override does
+    assert cross10_protocol.checkpoint_identity([f"--policy.path={checkpoint}", "--policy.device=cuda"]) == identity
+    assert cross10_protocol.checkpoint_identity([f"--policy.path={checkpoint}", "--policy.n_action_steps=20"]) != identity
+    assert cross10_protocol.checkpoint_identity(["--policy.path=user/policy", "--policy.n_action_steps=20"]).startswith("hub:user/policy:")
     (checkpoint / "model.safetensors").write_bytes(b"other weights")
     assert cross10_protocol.checkpoint_identity([f"--policy.path={checkpoint}"]) != identity
 

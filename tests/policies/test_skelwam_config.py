@@ -110,5 +110,6 @@ def test_the_small_cpu_recipe_fits_its_autoencoder_and_decays_its_rate():
         config = SkelWAMConfig.from_preset(f"skelwam_small_stage_{stage}")
         assert config.stage == stage.upper() and config.frozen_components == "fitted"
         assert config.action_dit_config["hidden_dim"] == config.video_dit_config["hidden_dim"] == 128
+        assert config.n_action_steps == 20  # of the 32-state chunk, chosen on held-out trials (docs/transfer_experiment.md)
         assert config.get_scheduler_preset().num_decay_steps == json.loads(
             policy_config_path(f"skelwam_small_stage_{stage}").read_text())["steps"]
