@@ -48,6 +48,7 @@ from .jobs import child_process, in_parallel, shared_core_env, stop_children_on_
 
 STAGES = ("demos", "dataset", "train", "eval", "report", "hub")
 METHODS = ("skelwam", "skelwam_wo_v", "diffusion")
+LAUNCHERS = ("none", "accelerate")  # how lerobot-train starts: one process, or `accelerate launch` (LeRobot's DDP path)
 # lerobot-train flags of the native baseline beyond steps and batch: a CPU-sized diffusion policy
 # without downloaded backbone weights (horizon 16, 8 executed steps, as LeRobot's PushT recipe)
 DIFFUSION_ARGS = ["--policy.type=diffusion", "--policy.push_to_hub=false", "--policy.pretrained_backbone_weights=null",
@@ -102,6 +103,8 @@ class PipelineConfig:
     episode_length: int = 150  # control steps per episode; 0: LIBERO's per-suite length
     n_action_steps: int = 0  # states of each chunk a SkelWAM variant executes before replanning; 0: its checkpoint's
     train_jobs: int = 1  # methods trained at once (up to one per core)
+    launcher: str = "none"  # "accelerate": each lerobot-train through `accelerate launch` (DDP, gloo on CPU)
+    num_processes: int = 1  # processes of an accelerate run (one per GPU); batch_size is per process
     checkpoints: int = 3  # checkpoints per training run: an interrupted run resumes from its last one
     eval_samples: int = 0  # held-out frames per validation-loss pass (lerobot-train's max_eval_samples); 0: all
     eval_jobs: int = 1  # lerobot-eval cells at once (up to one per core)
@@ -129,6 +132,11 @@ class PipelineConfig:
             raise ValueError(f"checkpoints must be at least 1 (the final one), got {self.checkpoints}")
         if self.n_action_steps < 0:  # the policy's config bounds it by its chunk (lerobot-eval says so)
             raise ValueError(f"n_action_steps must be at least 0 (0: the checkpoint's own), got {self.n_action_steps}")
+        if self.launcher not in LAUNCHERS:
+            raise ValueError(f"unknown launcher {self.launcher!r}; choose one of {LAUNCHERS}")
+        if self.num_processes < 1 or (self.num_processes > 1 and self.launcher != "accelerate"):
+            raise ValueError(f"num_processes must be at least 1, and above 1 only with launcher='accelerate' (got "
+                             f"{self.num_processes} with {self.launcher!r})")
 
     def robot_list(self) -> list[str]:
         if self.robots == "all":
@@ -288,7 +296,8 @@ class Pipeline:
     def _log_freq(steps: int) -> int:
         return max(1, min(10, steps // 5))
 
-    def _train_command(self, method: str, stage: str, out: Path) -> tuple[list[str], int]:
+    def _train_args(self, method: str, stage: str, out: Path) -> tuple[list[str], int]:
+        """``lerobot-train``'s arguments for a (method, stage) run into ``out``, and its steps."""
         steps = self._steps(method, stage)
         if method == "diffusion":
             data = [f"--dataset.repo_id={self.c.repo_id}_native", f"--dataset.root={self.paths['native']}", *DIFFUSION_ARGS,
@@ -301,11 +310,23 @@ class Pipeline:
                 data.append("--policy.skeleton_views=false")
             if stage == "b":
                 data.append(f"--policy.pretrained_path={self.checkpoint(method, 'a')}")
-        cli = str(Path(sys.executable).with_name("lerobot-train"))
-        return [cli, *data, f"--output_dir={out}", f"--steps={steps}", f"--batch_size={self.c.batch_size}",
+        return [*data, f"--output_dir={out}", f"--steps={steps}", f"--batch_size={self.c.batch_size}",
                 f"--num_workers={self.c.num_workers}",
                 f"--save_freq={max(1, steps // self.c.checkpoints)}", f"--log_freq={self._log_freq(steps)}", f"--policy.device={self.c.device}",
                 "--wandb.enable=false"], steps
+
+    def train_command(self, args: list[str]) -> list[str]:
+        """``lerobot-train args``, or, with the accelerate launcher, the same through ``accelerate launch``:
+        ``num_processes`` ranks on one machine (torch.distributed; each rank a GPU, or gloo on CPU), each
+        loading ``batch_size`` samples a step (the effective batch is ``batch_size x num_processes``)."""
+        cli = str(Path(sys.executable).with_name("lerobot-train"))
+        if self.c.launcher == "none":
+            return [cli, *args]
+        launch = [str(Path(sys.executable).with_name("accelerate")), "launch", f"--num_processes={self.c.num_processes}",
+                  "--num_machines=1", "--mixed_precision=no", "--dynamo_backend=no"]
+        if self.c.num_processes > 1:  # accelerate's torch.distributed launcher, which also runs CPU ranks
+            launch.append("--multi_gpu")
+        return [*launch, cli, *args]
 
     def stage_train(self) -> None:
         """Each method's runs in order (Stage B after A), ``train_jobs`` methods at a time."""
@@ -320,14 +341,14 @@ class Pipeline:
                     print(f"[train] {name}: done already, skipped", flush=True)
                     continue
                 out = self._run_dir(method, stage)
-                cmd, steps = self._train_command(method, stage, out)
+                args, steps = self._train_args(method, stage, out)
                 done = self._last_step((method, stage))
                 if done:  # an interrupted run goes on from its last checkpoint, with the settings it was started with
                     print(f"[train] {name}: resuming from step {done}", flush=True)
-                    cmd = [cmd[0], f"--config_path={out / CHECKPOINT / 'train_config.json'}", "--resume=true"]
+                    args = [f"--config_path={out / CHECKPOINT / 'train_config.json'}", "--resume=true"]
                 else:
                     shutil.rmtree(out, ignore_errors=True)  # lerobot-train refuses a used folder
-                self._subprocess(name, cmd, steps, position, threads=self.c.train_jobs > 1, resumed=done)
+                self._subprocess(name, self.train_command(args), steps, position, threads=self.c.train_jobs > 1, resumed=done)
 
         for _ in in_parallel(train, [(i, m, s) for i, (m, s) in enumerate(chains.items())], self.c.train_jobs):
             pass
@@ -442,6 +463,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--n-action-steps", type=int, default=d.n_action_steps,
                    help="states of each chunk SkelWAM executes before replanning at evaluation (0: the checkpoint's)")
     p.add_argument("--train-jobs", type=int, default=d.train_jobs, help="methods trained at once (up to one per core)")
+    p.add_argument("--launcher", choices=LAUNCHERS, default=d.launcher,
+                   help="accelerate: each lerobot-train through `accelerate launch` (multi-GPU DDP; gloo ranks on CPU)")
+    p.add_argument("--num-processes", type=int, default=d.num_processes,
+                   help="ranks of an accelerate run, one per GPU; --batch-size is per rank (effective: batch x ranks)")
     p.add_argument("--checkpoints", type=int, default=d.checkpoints,
                    help="checkpoints per training run (an interrupted run resumes from its last one)")
     p.add_argument("--eval-samples", type=int, default=d.eval_samples,

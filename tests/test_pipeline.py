@@ -2,13 +2,17 @@
 then B -> lerobot-eval with paired trials -> report -> staged Hub uploads; every artefact is checked
 against the others, and a rerun skips every finished stage."""
 
+import hashlib
 import json
 import math
+import os
 import shutil
+from pathlib import Path
 
 import pytest
 import torch
 from safetensors import safe_open
+from safetensors.torch import load_file
 
 from lerobot_skelwam.hub import EVAL_REPORT, repo_ids
 from lerobot_skelwam.pipeline import CHECKPOINT, main, steps_done
@@ -18,6 +22,7 @@ ARGS = ["--demos", "2", "--steps-a", "4", "--steps-b", "4", "--batch-size", "2",
         "--episode-length", "6", "--videos", "1", "--methods", "skelwam,skelwam_wo_v,diffusion", "--train-jobs", "2",
         "--num-workers", "0", "--checkpoints", "2", "--eval-samples", "2", "--hub-prefix", "tester/skelwam_demo", "--hub-dry-run"]
 METHODS = ("diffusion", "skelwam", "skelwam_wo_v")
+RANK_PROBE = Path(__file__).parent / "rank_probe"  # sitecustomize.py: each accelerate rank's parameter digests
 
 
 class RecordingHub:
@@ -182,6 +187,25 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys, monkeypatch):
     assert (run / "000004" / "pretrained_model" / "model.safetensors").is_file()
     assert (run / "000002" / "pretrained_model" / "model.safetensors").stat().st_mtime_ns == kept  # not started afresh
 
+    # two ranks through `accelerate launch` (DDP; gloo on CPU): Stage B again from the same Stage A, in a folder of its
+    # own. Each rank trains on its own half of every batch; their parameters stay identical and are the checkpoint's
+    ddp = tmp_path / "ddp"
+    ddp.mkdir()
+    for part in ("demos", "dataset"):
+        (ddp / part).symlink_to(out / part)
+    shutil.copytree(out / "train" / "skelwam" / "stage_a", ddp / "train" / "skelwam" / "stage_a", symlinks=True)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(RANK_PROBE), os.environ.get("PYTHONPATH")])))
+    monkeypatch.setenv("SKELWAM_RANK_PROBE", str(tmp_path / "ranks"))
+    main(["--output-dir", str(ddp), *ARGS, "--methods", "skelwam", "--stages", "train", "--launcher", "accelerate", "--num-processes", "2"])
+    ranks = [json.loads((tmp_path / "ranks" / f"rank{i}.json").read_text()) for i in range(2)]
+    assert ranks[0]["ranks"] == 2 and ranks[0]["params"] == ranks[1]["params"]
+    assert "Effective batch size: 2 x 2 = 4" in (ddp / "logs" / "train_skelwam_stage_b.log").read_text()
+    saved = load_file(ddp / "train" / "skelwam" / "stage_b" / CHECKPOINT / "model.safetensors")
+    action = [k for k in saved if ".action." in k]
+    assert action and all(hashlib.sha256(saved[k].contiguous().numpy().tobytes()).hexdigest() == ranks[0]["params"][k] for k in action)
+    with safe_open(str(stage_a / "model.safetensors"), "pt") as fa:
+        assert not all(torch.equal(fa.get_tensor(k), saved[k]) for k in action)  # trained from Stage A
+
 
 def test_pipeline_config_rejects_more_demos_than_initial_states(tmp_path):
     """Demos from the init states are at most one per init state; sampled scenes have no such bound."""
@@ -206,6 +230,25 @@ def test_an_execution_horizon_reaches_the_skelwam_evaluations_only(tmp_path):
     assert not any("n_action_steps" in a for a in Pipeline(PipelineConfig(output_dir=tmp_path)).eval_args("skelwam", tmp_path))
     with pytest.raises(ValueError, match="n_action_steps must be at least 0"):
         PipelineConfig(output_dir=tmp_path, n_action_steps=-1)
+
+
+def test_training_goes_through_accelerate_launch_when_asked(tmp_path):
+    """``--launcher accelerate --num-processes N`` runs lerobot-train as ``accelerate launch`` with N ranks
+    (the multi-process launcher from 2 on); the default launches lerobot-train itself."""
+    from lerobot_skelwam.pipeline import Pipeline, PipelineConfig
+
+    args = ["--steps=4"]
+    plain = Pipeline(PipelineConfig(output_dir=tmp_path)).train_command(args)
+    assert Path(plain[0]).name == "lerobot-train" and plain[1:] == args
+    ddp = Pipeline(PipelineConfig(output_dir=tmp_path, launcher="accelerate", num_processes=8)).train_command(args)
+    assert Path(ddp[0]).name == "accelerate" and ddp[1] == "launch" and "--num_processes=8" in ddp and "--multi_gpu" in ddp
+    assert Path(ddp[-2]).name == "lerobot-train" and ddp[-1] == "--steps=4"
+    one = Pipeline(PipelineConfig(output_dir=tmp_path, launcher="accelerate")).train_command(args)
+    assert "--num_processes=1" in one and "--multi_gpu" not in one
+    with pytest.raises(ValueError, match="above 1 only with launcher='accelerate'"):
+        PipelineConfig(output_dir=tmp_path, num_processes=2)
+    with pytest.raises(ValueError, match="unknown launcher"):
+        PipelineConfig(output_dir=tmp_path, launcher="slurm")
 
 
 def test_data_loader_workers_are_sized_to_the_cores(tmp_path, monkeypatch):

@@ -235,15 +235,16 @@ def suites_figure(report: dict):
     return fig
 
 
-def write_report(results_path: str | Path, output_dir: str | Path) -> dict:
-    """Write ``report.json``, ``report.md``, ``suites.png`` and ``heatmap_<method>.png`` into ``output_dir``."""
+def write_report(results: str | Path | list[dict], output_dir: str | Path) -> dict:
+    """Write ``report.json``, ``report.md``, ``suites.png`` and ``heatmap_<method>.png`` into ``output_dir``,
+    from a results file or its records."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    report = build_report(read_results(results_path))
+    report = build_report(results if isinstance(results, list) else read_results(results))
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "report.json").write_text(json.dumps(report, indent=2))

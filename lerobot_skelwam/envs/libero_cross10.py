@@ -399,7 +399,7 @@ class LiberoCross10Env(gym.Env):
         super().reset(seed=seed)
         self.current_trial = self._take_trial(seed, options)
         index = init_state_index(self.current_trial)
-        scene_seed = SCENE_SEED + index if seed is None else int(seed)
+        self.scene_seed = scene_seed = SCENE_SEED + index if seed is None else int(seed)
         np.random.seed(scene_seed)  # LIBERO's env.seed: its reset samples from NumPy's global generator
         self._reset_sim()
         place_fixtures(self.scene, scene_seed)
@@ -541,7 +541,7 @@ class LiberoCross10Env(gym.Env):
         return self._observation(), 0.0 if not success else 1.0, success, truncated, info
 
     def _log_episode(self, success: bool) -> None:
-        record = {"robot": self.robot, "task": self.task, "trial": self.current_trial, "success": success,
+        record = {"robot": self.robot, "task": self.task, "trial": self.current_trial, "seed": self.scene_seed, "success": success,
                   "env_steps": self._env_steps, "control_periods": self._steps, "slowdown": self._steps / self._env_steps}
         self.episode_log.parent.mkdir(parents=True, exist_ok=True)
         with self.episode_log.open("a") as f:  # one whole line per episode

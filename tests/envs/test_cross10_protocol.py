@@ -1,5 +1,6 @@
-"""The protocol command: cells through lerobot-eval, results appended per cell, resumable without
-double counting; bad method names, another checkpoint's records and a killed runner."""
+"""The protocol command: units through lerobot-eval, results appended per unit, resumable without
+double counting; shards, trial ranges and merged folders; bad method names, another checkpoint's
+records and a killed runner."""
 
 import json
 import os
@@ -12,7 +13,9 @@ from pathlib import Path
 import pytest
 
 from lerobot_skelwam.envs import cross10_protocol
+from lerobot_skelwam.envs.cross10_ray import RayOptions
 from lerobot_skelwam.envs.cross10_report import read_results
+from lerobot_skelwam.envs.cross10_tasks import select_tasks
 
 from .test_libero_cross10_lerobot_eval import TRIVIAL_POLICY
 
@@ -45,9 +48,72 @@ def test_protocol_runs_cells_resumes_and_reports(tmp_path, monkeypatch):
     assert sorted((r["robot"], r["trial"]) for r in read_results(results)) == [
         ("kinova_gen3", 0), ("kinova_gen3", 1), ("ur5e", 0), ("ur5e", 1)]
 
+    # the same two cells on a real local Ray instance, by 2 workers that build their policy once: the same
+    # records, and the same episodes in the env's own logs
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, object_store_memory=100 * 2**20)
+    try:
+        on_ray = cross10_protocol.run_protocol("trivial", tmp_path / "ray", ["ur5e", "kinova_gen3"], "cross_goal_8", 2, EVAL_ARGS,
+                                               ray=RayOptions())
+    finally:
+        ray.shutdown()
+    assert sorted(map(json.dumps, read_results(on_ray))) == sorted(map(json.dumps, read_results(results)))
+    for cell in ("ur5e-cross_goal_8", "kinova_gen3-cross_goal_8"):
+        logs = [(folder / "runs" / "trivial" / cell / "episodes.jsonl").read_text() for folder in (out, tmp_path / "ray")]
+        assert logs[0] == logs[1] and len(logs[0].splitlines()) == 2
+        assert (tmp_path / "ray" / "units" / "trivial" / f"{cell}.jsonl").is_file()
+
     cross10_protocol.main(["report", "--output-dir", str(out)])
     assert (out / "report" / "report.md").is_file() and (out / "report" / "heatmap_trivial.png").is_file()
     assert "## Slow-down per target" in (out / "report" / "report.md").read_text()
+
+    # shard 1 of 4 of the UR5e cell, in a folder of its own: trial 1 alone, with the scene seed the whole
+    # cell gave it (lerobot-eval's base seed 1000 + trial); merged with the first folder it counts once
+    shard = tmp_path / "shard1"
+    cross10_protocol.main(["run", "--method", "trivial", "--output-dir", str(shard), "--robots", "ur5e", "--tasks",
+                           "cross_goal_8", "--trials", "2", "--shard", "1/4", "--", *EVAL_ARGS])
+    assert [(r["robot"], r["trial"]) for r in read_results(shard / "results.jsonl")] == [("ur5e", 1)]
+    log = shard / "runs" / "trivial" / "ur5e-cross_goal_8-trials1-1" / "episodes.jsonl"
+    assert [(e["trial"], e["seed"]) for e in map(json.loads, log.read_text().splitlines())] == [(1, 1001)]
+    cross10_protocol.main(["merge", "--output-dir", str(tmp_path / "merged"), str(out), str(shard)])
+    assert sorted(map(json.dumps, read_results(tmp_path / "merged" / "results.jsonl"))) == sorted(map(json.dumps, read_results(results)))
+
+
+def test_shards_cover_every_trial_once_and_merging_refuses_contradictions(tmp_path):
+    tasks = select_tasks("cross_goal_8,cross_spatial_0")
+    whole = {(u.robot, u.task.key, n) for u in cross10_protocol.protocol_units(["ur5e", "panda"], tasks, 10) for n in u.trials}
+    assert len(whole) == 40
+    for count in (1, 3, 4, 7, 40, 64):  # fewer shards than cells, more, more than trials
+        shards = [cross10_protocol.protocol_units(["ur5e", "panda"], tasks, 10, (i, count)) for i in range(count)]
+        trials = [(u.robot, u.task.key, n) for units in shards for u in units for n in u.trials]
+        assert sorted(trials) == sorted(whole), count
+        assert sum(1 for units in shards if units) == min(count, 40)
+    units = cross10_protocol.protocol_units(["ur5e"], tasks[:1], 10, (2, 4))
+    assert [(u.name, u.first, u.count) for u in units] == [("ur5e-cross_goal_8-trials6-8", 6, 3)]
+    for bad in ("4/4", "-1/2", "1", "a/b"):
+        with pytest.raises(ValueError, match="--shard must be I/N"):
+            cross10_protocol.parse_shard(bad)
+
+    def folder(name, *records):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "results.jsonl").write_text("".join(json.dumps(
+            {"method": "m", "robot": "ur5e", "task": "cross_goal_8", **r}) + "\n" for r in records))
+        return tmp_path / name
+
+    a = folder("a", {"trial": 0, "success": True, "checkpoint": "c1"}, {"trial": 1, "success": False, "checkpoint": "c1"})
+    b = folder("b", {"trial": 1, "success": False, "checkpoint": "c1"}, {"trial": 2, "success": True, "checkpoint": "c1"})
+    assert sorted(r["trial"] for r in cross10_protocol.merged_results([a, b])) == [0, 1, 2]
+    cross10_protocol.main(["report", "--output-dir", str(tmp_path / "both"), str(a), str(b)])
+    ur5e = json.loads((tmp_path / "both" / "report" / "report.json").read_text())["m"]["targets"]["ur5e"]
+    assert (ur5e["episodes"], ur5e["successes"]) == (3, 2)
+    other = folder("other", {"trial": 3, "success": True, "checkpoint": "c2"})
+    with pytest.raises(ValueError, match="from checkpoint c1 in .*a/results.jsonl and c2 in .*other/results.jsonl"):
+        cross10_protocol.merged_results([a, other])
+    contradicting = folder("contradicting", {"trial": 1, "success": True, "checkpoint": "c1"})
+    with pytest.raises(ValueError, match="succeeded in one folder and failed in the other"):
+        cross10_protocol.merge_folders([a, contradicting], tmp_path / "merged")
+    assert not (tmp_path / "merged").exists()
 
 
 def test_bad_method_names_and_another_checkpoints_records_are_refused_before_any_cell(tmp_path):

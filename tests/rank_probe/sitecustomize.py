@@ -1,0 +1,24 @@
+"""A test probe, imported at start-up by every Python process that has this folder on PYTHONPATH: with
+``SKELWAM_RANK_PROBE=<folder>`` set, each rank of an accelerate run writes, as it ends training, the
+sha256 of every parameter of its (unwrapped) model to ``<folder>/rank<i>.json``."""
+
+import os
+
+if os.environ.get("SKELWAM_RANK_PROBE"):
+    import hashlib
+    import json
+    from pathlib import Path
+
+    import accelerate
+
+    _end_training = accelerate.Accelerator.end_training
+
+    def _record_then_end(self):
+        folder = Path(os.environ["SKELWAM_RANK_PROBE"])
+        folder.mkdir(parents=True, exist_ok=True)
+        model = self.unwrap_model(self._models[0])
+        params = {n: hashlib.sha256(p.detach().cpu().contiguous().numpy().tobytes()).hexdigest() for n, p in model.named_parameters()}
+        (folder / f"rank{self.process_index}.json").write_text(json.dumps({"ranks": self.num_processes, "params": params}))
+        return _end_training(self)
+
+    accelerate.Accelerator.end_training = _record_then_end
