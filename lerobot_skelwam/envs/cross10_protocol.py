@@ -149,6 +149,17 @@ def _unit_records(eval_dir: Path, method: str, unit: EvalUnit, checkpoint: str |
                              **({"checkpoint": checkpoint} if checkpoint else {})}) for n, s in zip(unit.trials, successes)]
 
 
+def unit_eval_args(eval_args: list[str], unit: EvalUnit, eval_dir: Path) -> list[str]:
+    """``lerobot-eval``'s arguments for ``unit``: the run's own (``eval_args``), then the unit's trials,
+    their scene seeds (``--seed`` of ``eval_args`` or lerobot-eval's default, + the unit's first trial)
+    and its folder."""
+    seed, eval_args = _base_seed(eval_args)
+    args = [*eval_args, "--env.type=libero_cross10", f"--env.robot={unit.robot}", f"--env.task={unit.task.key}",
+            f"--env.trial={unit.first}", f"--seed={seed + unit.first}", f"--eval.n_episodes={unit.count}",
+            f"--output_dir={eval_dir}", f"--env.episode_log={eval_dir / EPISODE_LOG}"]
+    return args if "--eval.batch_size" in " ".join(eval_args) else [*args, "--eval.batch_size=1"]
+
+
 def _append(results: Path, records: list[dict]) -> None:
     """Append whole records under ``results``' lock (shards may write into one folder)."""
     with FileLock(f"{results}.lock"), results.open("a") as f:
@@ -176,19 +187,10 @@ def run_protocol(method: str, output_dir: str | Path, robots: list[str], tasks: 
     done = _done(results, method, checkpoint)
     units = protocol_units(robots, select_tasks(tasks), trials, shard)
     todo = [u for u in units if not all((u.robot, u.task.key, n) in done for n in u.trials)]
-    seed, eval_args = _base_seed(eval_args)
-
-    def args_of(unit: EvalUnit, eval_dir: Path) -> list[str]:
-        """``lerobot-eval``'s arguments for ``unit``: its trials, their scene seeds, its folder."""
-        args = [*eval_args, "--env.type=libero_cross10", f"--env.robot={unit.robot}", f"--env.task={unit.task.key}",
-                f"--env.trial={unit.first}", f"--seed={seed + unit.first}", f"--eval.n_episodes={unit.count}",
-                f"--output_dir={eval_dir}", f"--env.episode_log={eval_dir / EPISODE_LOG}"]
-        return args if "--eval.batch_size" in " ".join(eval_args) else [*args, "--eval.batch_size=1"]
-
     if ray is not None:
         from .cross10_ray import run_units_on_ray
 
-        run_units_on_ray(method, out, todo, len(units), args_of, checkpoint, ray, videos)
+        run_units_on_ray(method, out, todo, len(units), eval_args, checkpoint, ray, videos)
         return results
     env = shared_core_env() if jobs > 1 else None
     cli = str(Path(sys.executable).with_name("lerobot-eval"))
@@ -196,7 +198,7 @@ def run_protocol(method: str, output_dir: str | Path, robots: list[str], tasks: 
     def evaluate(unit: EvalUnit) -> tuple[Path, list[dict]]:
         eval_dir = out / "runs" / method / unit.name
         shutil.rmtree(eval_dir, ignore_errors=True)  # an interrupted unit starts again
-        with child_process([cli, *args_of(unit, eval_dir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) as proc:
+        with child_process([cli, *unit_eval_args(eval_args, unit, eval_dir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) as proc:
             _, stderr = proc.communicate()
         if proc.returncode != 0:
             raise RuntimeError(f"lerobot-eval failed for {unit.name} (exit {proc.returncode}):\n{stderr[-4000:]}")

@@ -143,17 +143,16 @@ def _write_unit(units_dir: Path, name: str, records: list[dict]) -> None:
     os.replace(partial, units_dir / f"{name}.jsonl")
 
 
-def run_units_on_ray(method: str, out: Path, todo: list, total: int, args_of, checkpoint: str | None, options: RayOptions,
-                     videos: bool = False) -> None:
-    """Evaluate the units ``todo`` (of ``total`` in the shard) on Ray; ``args_of(unit, eval_dir)`` gives a
-    unit's ``lerobot-eval`` arguments. Each finished unit's records are written (``_write_unit``) and
-    appended to ``out/results.jsonl``."""
+def run_units_on_ray(method: str, out: Path, todo: list, total: int, eval_args: list[str], checkpoint: str | None,
+                     options: RayOptions, videos: bool = False) -> None:
+    """Evaluate the units ``todo`` (of ``total`` in the shard) on Ray with the run's ``lerobot-eval``
+    arguments; each finished unit's records are written (``_write_unit``) and appended to ``out/results.jsonl``."""
     try:
         import ray
     except ModuleNotFoundError:
         raise ModuleNotFoundError("skelwam-cross10 run --ray needs Ray: pip install 'lerobot_policy_skelwam[distributed]'") from None
 
-    from .cross10_protocol import EPISODE_LOG, RESULTS_FILE, _append, _unit_records
+    from .cross10_protocol import EPISODE_LOG, RESULTS_FILE, _append, _unit_records, unit_eval_args
 
     if not ray.is_initialized():
         ray.init(address=options.address, include_dashboard=False, log_to_driver=False)
@@ -176,7 +175,7 @@ def run_units_on_ray(method: str, out: Path, todo: list, total: int, args_of, ch
                 unit, actor = queue.pop(0), idle.pop()
                 eval_dir = out / "runs" / method / unit.name
                 shutil.rmtree(eval_dir, ignore_errors=True)  # an interrupted unit starts again
-                pending[actor.evaluate.remote(args_of(unit, eval_dir))] = (unit, actor, eval_dir)
+                pending[actor.evaluate.remote(unit_eval_args(eval_args, unit, eval_dir))] = (unit, actor, eval_dir)
             ready, _ = ray.wait(list(pending), num_returns=1)
             unit, actor, eval_dir = pending.pop(ready[0])
             idle.append(actor)

@@ -41,6 +41,7 @@ processor turns into the 8-D ``observation.state`` LIBERO-trained policies expec
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -424,6 +425,7 @@ class LiberoCross10Env(gym.Env):
                                                kind, x_init, self.max_slowdown)
         self.interface.reset(self._x_command, self._jaw)
         self._steps = self._env_steps = 0
+        self._actions = hashlib.sha256()
         self._resets += 1
         return self._observation(), {"is_success": False, "trial": self.current_trial, "seed": scene_seed}
 
@@ -530,6 +532,7 @@ class LiberoCross10Env(gym.Env):
         if bad.size:  # refused before any goal or jaw state takes it: the next finite action works as before
             raise ValueError(f"{self.action_type} action for {self.robot} is not finite at indices {bad.tolist()} "
                              f"({action[bad].tolist()}); refused, nothing applied")
+        self._actions.update(action.tobytes())
         periods, facts = self._step_sim(action)
         self._steps += periods
         self._env_steps += 1
@@ -542,7 +545,8 @@ class LiberoCross10Env(gym.Env):
 
     def _log_episode(self, success: bool) -> None:
         record = {"robot": self.robot, "task": self.task, "trial": self.current_trial, "seed": self.scene_seed, "success": success,
-                  "env_steps": self._env_steps, "control_periods": self._steps, "slowdown": self._steps / self._env_steps}
+                  "env_steps": self._env_steps, "control_periods": self._steps, "slowdown": self._steps / self._env_steps,
+                  "actions_sha256": self._actions.hexdigest()[:16]}  # the episode's actions as sent (float64): two runs compare
         self.episode_log.parent.mkdir(parents=True, exist_ok=True)
         with self.episode_log.open("a") as f:  # one whole line per episode
             f.write(json.dumps(record) + "\n")

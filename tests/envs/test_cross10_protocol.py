@@ -48,14 +48,14 @@ def test_protocol_runs_cells_resumes_and_reports(tmp_path, monkeypatch):
     assert sorted((r["robot"], r["trial"]) for r in read_results(results)) == [
         ("kinova_gen3", 0), ("kinova_gen3", 1), ("ur5e", 0), ("ur5e", 1)]
 
-    # the same two cells on a real local Ray instance, by 2 workers that build their policy once: the same
-    # records, and the same episodes in the env's own logs
+    # the same two cells on a real local Ray instance, by one worker that builds its policy once and serves both:
+    # the same records, and the same episodes (their actions' digests) in the env's own logs
     import ray
 
     ray.init(num_cpus=2, include_dashboard=False, object_store_memory=100 * 2**20)
     try:
         on_ray = cross10_protocol.run_protocol("trivial", tmp_path / "ray", ["ur5e", "kinova_gen3"], "cross_goal_8", 2, EVAL_ARGS,
-                                               ray=RayOptions())
+                                               ray=RayOptions(workers=1))
     finally:
         ray.shutdown()
     assert sorted(map(json.dumps, read_results(on_ray))) == sorted(map(json.dumps, read_results(results)))
