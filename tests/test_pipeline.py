@@ -15,6 +15,7 @@ from safetensors import safe_open
 from safetensors.torch import load_file
 
 from lerobot_skelwam.hub import EVAL_REPORT, repo_ids
+from lerobot_skelwam.policies.skelwam.modeling_skelwam import SkelWAMPolicy
 from lerobot_skelwam.pipeline import CHECKPOINT, main, steps_done
 from lerobot_skelwam.training_curves import read_training_log
 
@@ -203,6 +204,8 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys, monkeypatch):
     saved = load_file(ddp / "train" / "skelwam" / "stage_b" / CHECKPOINT / "model.safetensors")
     action = [k for k in saved if ".action." in k]
     assert action and all(hashlib.sha256(saved[k].contiguous().numpy().tobytes()).hexdigest() == ranks[0]["params"][k] for k in action)
+    loaded = SkelWAMPolicy.from_pretrained(ddp / "train" / "skelwam" / "stage_b" / CHECKPOINT).state_dict()
+    assert all(torch.equal(loaded[k], saved[k]) for k in action)
     with safe_open(str(stage_a / "model.safetensors"), "pt") as fa:
         assert not all(torch.equal(fa.get_tensor(k), saved[k]) for k in action)  # trained from Stage A
 
