@@ -42,7 +42,8 @@ def per_arm(report: dict, method: str, robot: str) -> dict | None:
     return m["source"] if robot == SOURCE_EMBODIMENT else m["targets"].get(robot)
 
 
-def figure(report: dict, path: Path) -> None:
+def figure(report: dict, path: Path, labels: dict[str, str] = LABELS) -> None:
+    """Per-arm success bars with 95% Wilson intervals, one bar per method of ``labels`` in ``report``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -50,7 +51,7 @@ def figure(report: dict, path: Path) -> None:
     import numpy as np
 
     arms = [r for r in arm_order() if any(per_arm(report, m, r) for m in report)]
-    methods = [m for m in LABELS if m in report]
+    methods = [m for m in labels if m in report]
     fig, ax = plt.subplots(figsize=(max(8, 0.9 * len(arms) + 2), 4))
     width = 0.8 / max(len(methods), 1)
     for i, method in enumerate(methods):
@@ -58,7 +59,7 @@ def figure(report: dict, path: Path) -> None:
         rates = np.array([c["success"] if c else np.nan for c in cells])
         lo = np.array([c["success"] - c["wilson95"][0] if c else 0 for c in cells])
         hi = np.array([c["wilson95"][1] - c["success"] if c else 0 for c in cells])
-        ax.bar(np.arange(len(arms)) + i * width, rates, width, yerr=[lo, hi], capsize=2, label=LABELS[method])
+        ax.bar(np.arange(len(arms)) + i * width, rates, width, yerr=[lo, hi], capsize=2, label=labels[method])
     ax.set_xticks(np.arange(len(arms)) + width * (len(methods) - 1) / 2,
                   [load_embodiment(r).display_name.split(" (")[0] for r in arms], rotation=35, ha="right")
     ax.set_ylabel("success (%), 95% Wilson interval")

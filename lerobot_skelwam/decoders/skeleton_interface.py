@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import torch
 
 from ..embodiments import ContinuumEmbodiment, Embodiment
-from ..skeleton.canonical_state import JAW, JAW_OPEN, ROTATION, STATE_DIM, jaw_state
+from ..skeleton.canonical_state import JAW, JAW_OPEN, ROTATION, STATE_DIM, decode_canonical_state, jaw_state
 from ..skeleton.rotation import matrix_to_rot6d, rot6d_to_matrix
 from ..skeleton.task_frame import TaskFrame
 from .base import Decoder
@@ -109,6 +109,19 @@ class SkeletonInterface:
     def policy_state(self, x_measured, jaw: float | None = None) -> torch.Tensor:
         """The state the policy is told (25,): the feedback rule over the measured state and the intent."""
         return next_policy_state(self.measured_state(x_measured, jaw), self.intent, self.continuum)
+
+    def policy_centerline(self, x_measured, jaw: float | None = None) -> torch.Tensor:
+        """The six centerline samples (6, 3; metres, the frame ``T_world_base`` maps to) of the policy
+        state, which the canonical views draw (paper, Sec. III-C: the views depict z_bar): before the
+        first command the measured centerline; after it z_bar's body offsets (the intent's, by the
+        feedback rule) at this arm's centerline length L, placed at the measured TCP."""
+        if self.intent is None:
+            points = self.embodiment.centerline(torch.as_tensor(x_measured, dtype=torch.float64))
+            if self.T_world_base is None:
+                return points
+            return points @ self.T_world_base[:3, :3].T + self.T_world_base[:3, 3]
+        z_bar = self.policy_state(x_measured, jaw)
+        return decode_canonical_state(z_bar, self.decoder.targets.target_length, self.task_frame).points_world
 
     def _decode(self, z, x_measured, bound_velocity: bool = True) -> DecodeResult:
         return self.decoder.decode_state(z, torch.as_tensor(x_measured, dtype=torch.float64), self.x_command,

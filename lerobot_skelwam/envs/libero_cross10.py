@@ -26,7 +26,8 @@ Action interfaces (``action_type``):
 joint-position controller.
 
 Observations: ``pixels`` by ``observation_mode``: ``canonical`` gives ``external`` and ``wrist``
-(robot hidden, skeleton drawn; ``lerobot_skelwam.vision.SceneViews``), ``native`` the native
+(robot hidden, the policy state's skeleton drawn: z_bar of the feedback rule, whose body after the
+first skeleton action is the intent's; ``lerobot_skelwam.vision.SceneViews``), ``native`` the native
 agent-view and eye-in-hand renders under LeRobot's names (``image``, ``image2``;
 ``camera_name_mapping``), ``both`` all four. LeRobot's LIBERO processor turns every image by 180
 degrees: native images come in LIBERO's own layout (rows bottom-up, so policies see what LeRobot's
@@ -319,9 +320,10 @@ class LiberoCross10Env(gym.Env):
         return np.pad(g, (0, 2 - len(g)))
 
     def centerline_world(self) -> np.ndarray:
-        """The measured configuration's six centerline samples (6, 3) in the world, metres."""
-        T = self.T_world_base.numpy()
-        return self.embodiment.centerline(self.measured_configuration()).numpy() @ T[:3, :3].T + T[:3, 3]
+        """The six centerline samples (6, 3; world, metres) the canonical views draw: the policy
+        state's (``SkeletonInterface.policy_centerline``), which is the measured configuration's
+        until the first skeleton action."""
+        return self.interface.policy_centerline(self.measured_configuration(), self._jaw).numpy()
 
     def images(self) -> dict[str, np.ndarray]:
         """The ``pixels`` observation now, row 0 at the top (OpenCV layout)."""
@@ -367,6 +369,7 @@ class LiberoCross10Env(gym.Env):
         self._libero_obs = self._env.set_init_state(np.asarray(state, dtype=np.float64))
         self._measure()
         self._jaw = 1.0 if jaw >= 0 else -1.0
+        self.interface.reset(self.measured_configuration(), self._jaw)  # a recorded state: z_bar = z
 
     def _start_state(self, init_state: np.ndarray) -> np.ndarray:
         """The sim state a trial starts from: LIBERO's init state for the Panda; for another arm its

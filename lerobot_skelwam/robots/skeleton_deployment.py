@@ -54,11 +54,13 @@ class SkeletonDeployment:
         self.views.reset()
 
     def observe(self, x: np.ndarray, jaw: float, frames: dict[str, np.ndarray]) -> dict:
-        """The canonical observation: z (fed back) under ``SKELETON_KEYS`` and the canonical views."""
+        """The canonical observation: z_bar (the feedback rule's state) under ``SKELETON_KEYS`` and the
+        canonical views, which draw z_bar's centerline."""
         if self.interface is None:
             self.reset(x, jaw)
         z = self.interface.policy_state(x, jaw).numpy()
-        views = self.views.views(frames["external"], frames["wrist"], x, jaw)
+        drawn = self.interface.policy_centerline(x, jaw).numpy()  # the views depict z_bar
+        views = self.views.views(frames["external"], frames["wrist"], x, jaw, centerline=drawn)
         return {**{k: float(v) for k, v in zip(SKELETON_KEYS, z)}, **views}
 
     def command(self, action: dict, measure, apply) -> InterfaceStep:

@@ -217,8 +217,11 @@ class PhysicalViews:
         mask[roi] = cv2.morphologyEx(robot, cv2.MORPH_CLOSE, _disc(3))
         return mask, roi, background
 
-    def external_view(self, frame: np.ndarray, x, jaw: float, canonical: bool = True) -> PhysicalFrame:
-        """Canonical external view of RGB ``frame`` (H, W, 3) at arm coordinates ``x`` and jaw state ``jaw``."""
+    def external_view(self, frame: np.ndarray, x, jaw: float, canonical: bool = True,
+                      centerline: np.ndarray | None = None) -> PhysicalFrame:
+        """Canonical external view of RGB ``frame`` (H, W, 3) at arm coordinates ``x`` and jaw state ``jaw``;
+        the arm is masked out at ``x`` and ``centerline`` (6, 3; base frame, metres; default the one at ``x``)
+        drawn."""
         camera = self.external
         if frame.shape != (camera.height, camera.width, 3):
             raise ValueError(f"external frame is {frame.shape}, the calibrated camera {(camera.height, camera.width, 3)}")
@@ -227,7 +230,7 @@ class PhysicalViews:
         gray = cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY)
         H = self._register(gray, dilate(self.silhouette.mask(camera, hulls, self.H), _disc(15)))
         projected = self.silhouette.mask(camera, hulls, H)
-        uv, depth = camera.project(self.embodiment.centerline(x).numpy())
+        uv, depth = camera.project(self.embodiment.centerline(x).numpy() if centerline is None else np.asarray(centerline))
         uv = _warp_points(uv, H)
         robot, roi, background = self._robot_mask(frame, projected, H)
         if self.relock is not None:
@@ -266,9 +269,10 @@ class PhysicalViews:
         return square_resize(draw_parallel_jaw(filled, *camera.project(jaw_points)), self.output_size)
 
     def views(self, external_frame: np.ndarray, wrist_frame: np.ndarray | None, x, jaw: float,
-              canonical: bool = True) -> dict[str, np.ndarray]:
-        """``{"external": ..., "wrist": ...}`` at ``output_size`` (the wrist only when a frame is given)."""
-        out = {"external": self.external_view(external_frame, x, jaw, canonical).view}
+              canonical: bool = True, centerline: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """``{"external": ..., "wrist": ...}`` at ``output_size`` (the wrist only when a frame is given);
+        ``centerline`` as in ``external_view``."""
+        out = {"external": self.external_view(external_frame, x, jaw, canonical, centerline).view}
         if wrist_frame is not None:
             out["wrist"] = self.wrist_view(wrist_frame, x, jaw, canonical)
         return out

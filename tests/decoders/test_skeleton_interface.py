@@ -93,6 +93,29 @@ def test_jaw_rule_opens_closes_and_holds_on_zero():
     assert jaws == [-1.0, -1.0, 1.0, 1.0]
 
 
+def test_the_drawn_centerline_is_the_policy_states():
+    """The canonical views draw z_bar: the measured centerline before any command; after a command
+    whose body is the Panda's, the Panda's body offsets at the UR5e's own centerline length L, placed
+    at the measured TCP, and not the UR5e's measured body."""
+    e, panda = load_embodiment("ur5e"), load_embodiment("panda")
+    T = torch.eye(4, dtype=torch.float64)
+    T[:3, 3] = torch.tensor([0.1, -0.2, 0.9])
+    interface = SkeletonInterface(e, TaskFrame(), DT, T_world_base=T)
+    interface.reset(e.home)
+    measured = e.centerline(e.home) + T[:3, 3]
+    assert torch.allclose(interface.policy_centerline(e.home), measured, atol=1e-12)
+
+    z = e.canonical_state(e.home, 1.0, TaskFrame(), T)
+    z[:15] = panda.canonical_state(panda.home, 1.0)[:15]
+    interface.command(z, lambda: e.home, lambda *_: None)  # the arm does not move
+    drawn = interface.policy_centerline(e.home)
+    assert torch.allclose(drawn[-1], measured[-1], atol=1e-12)  # the measured TCP
+    offsets = drawn[:-1] - drawn[-1]
+    L = interface.decoder.targets.target_length
+    assert torch.allclose(offsets.flatten() / L, z[:15], atol=1e-12)  # z_bar's body (the intent's) at L
+    assert float((drawn - measured).norm(dim=-1).max()) > 0.05  # the UR5e's own body differs by cm
+
+
 @pytest.mark.parametrize("name", ["arx_l5", "viperx_300s"])
 def test_initialize_from_home_reaches_reachable_poses(name):
     """The lightweight arms' multi-start IK from home (used to place them at a trial's start pose)

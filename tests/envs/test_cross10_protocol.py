@@ -56,6 +56,15 @@ def test_protocol_runs_cells_resumes_and_reports(tmp_path, monkeypatch):
     try:
         on_ray = cross10_protocol.run_protocol("trivial", tmp_path / "ray", ["ur5e", "kinova_gen3"], "cross_goal_8", 2, EVAL_ARGS,
                                                ray=RayOptions(workers=1))
+        # a unit that fails on its worker (here its run folder cannot be made: a file stands in the
+        # way) is tried again on the pool, then named in the error; nothing of it is recorded
+        blocked = tmp_path / "blocked"
+        (blocked / "runs").mkdir(parents=True)
+        (blocked / "runs" / "trivial").write_text("in the way")
+        with pytest.raises(RuntimeError, match="ur5e-cross_goal_8 failed 2 times on Ray"):
+            cross10_protocol.run_protocol("trivial", blocked, ["ur5e"], "cross_goal_8", 2, EVAL_ARGS, ray=RayOptions(workers=1, retries=1))
+        assert not list(blocked.glob("units/trivial/*.jsonl"))
+        assert not (blocked / "results.jsonl").is_file() or (blocked / "results.jsonl").read_text() == ""
     finally:
         ray.shutdown()
     assert sorted(map(json.dumps, read_results(on_ray))) == sorted(map(json.dumps, read_results(results)))

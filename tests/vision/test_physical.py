@@ -159,3 +159,29 @@ def test_bad_calibration_and_frames_are_rejected(cell, tmp_path):
         views.external_view(np.zeros((10, 10, 3), np.uint8), cell.embodiment.home, 1.0)
     with pytest.raises(ValueError, match="calibration is for"):
         PhysicalViews(load_embodiment("ur5e"), cell.calibration)
+
+
+def test_skeleton_deployment_draws_the_policy_state(cell):
+    """On the robot path the external view depicts z_bar too: after a canonical action whose body is
+    the Panda's (the arm standing still), the view is the pipeline's drawing of that body from the
+    measured TCP, not of the JAKA's own."""
+    from lerobot_skelwam.robots.skeleton_deployment import SKELETON_KEYS, SkeletonDeployment
+
+    e, panda = cell.embodiment, load_embodiment("panda")
+    cell.set_configuration(e.home, 1.0)
+    frames = {"external": cell.external(NOISE), "wrist": cell.wrist(NOISE)[0]}
+    x = e.home.numpy()
+    deployment = SkeletonDeployment(e, cell.calibration, control_dt=0.05)
+    first = deployment.observe(x, 1.0, frames)
+    z = np.array([first[k] for k in SKELETON_KEYS])
+    z[:15] = panda.canonical_state(panda.home, 1.0)[:15].numpy()
+    deployment.command(dict(zip(SKELETON_KEYS, z)), lambda: torch.as_tensor(x), lambda *_: None)
+    second = deployment.observe(x, 1.0, frames)
+    assert np.abs(np.array([second[k] for k in SKELETON_KEYS])[:15] - z[:15]).max() < 1e-9  # the body intent fed back
+    drawn = deployment.interface.policy_centerline(x, 1.0).numpy()
+    assert np.linalg.norm(drawn - e.centerline(torch.as_tensor(x)).numpy(), axis=1).max() > 0.05
+    reference = PhysicalViews(e, cell.calibration)  # the same pipeline, fed the same frames
+    assert np.array_equal(first["external"], reference.views(frames["external"], frames["wrist"], x, 1.0)["external"])
+    expected = reference.views(frames["external"], frames["wrist"], x, 1.0, centerline=drawn)["external"]
+    assert np.array_equal(second["external"], expected)
+    assert (np.abs(second["external"].astype(int) - first["external"].astype(int)).max(-1) > 40).sum() > 50

@@ -4,6 +4,7 @@ import cv2
 import mujoco
 import numpy as np
 import pytest
+import torch
 
 from lerobot_skelwam.envs.cross10_tasks import select_tasks
 from lerobot_skelwam.envs.libero_cross10 import AGENT_VIEW, WRIST_VIEW, LiberoCross10Env
@@ -237,3 +238,37 @@ def test_fast_profile_renders_the_scene_within_grey_levels_of_libero_from_fewer_
     colliding = np.setdiff1d(np.arange(simulated.nmesh), visual)
     assert np.array_equal(rendered.mesh_facenum[colliding], simulated.mesh_facenum[colliding])
     assert np.array_equal(simulated.mesh_facenum, ur5e.sim.model._model.mesh_facenum)  # the sim model is untouched
+
+
+def _measured_centerline(env) -> np.ndarray:
+    """The arm's own centerline samples (6, 3; world, metres) at its measured configuration."""
+    T = env.T_world_base.numpy()
+    return env.embodiment.centerline(env.measured_configuration()).numpy() @ T[:3, :3].T + T[:3, 3]
+
+
+def test_canonical_views_draw_the_policy_state_not_the_measured_body():
+    """The views depict z_bar (paper, Sec. III-C): after a skeleton action whose body is the Panda's,
+    the UR5e's external view draws those body offsets (at the UR5e's centerline length, from its
+    measured TCP), which are also the body coordinates it observes, and not its own measured body."""
+    from lerobot_skelwam.embodiments import load_embodiment
+
+    env = LiberoCross10Env("ur5e", select_tasks(TASK)[0], action_type="skeleton", hard_reset=False,
+                           observation_height=96, observation_width=96)
+    try:
+        obs, _ = env.reset()
+        assert np.allclose(env.centerline_world(), _measured_centerline(env), atol=1e-12)  # z_bar = z before any action
+        z = obs["agent_pos"].copy()
+        panda = load_embodiment("panda")
+        z[:15] = panda.canonical_state(panda.home, 1.0)[:15].numpy()
+        obs, *_ = env.step(z)
+        measured, drawn = _measured_centerline(env), env.centerline_world()
+        assert np.linalg.norm(drawn[-1] - measured[-1]) < 1e-9 and np.linalg.norm(drawn - measured, axis=1).max() > 0.05
+        L = env.decoder.targets.target_length
+        observed_body = env.task_frame.vectors_to_task(torch.from_numpy((drawn[:-1] - drawn[-1]) / L)).flatten().numpy()
+        assert np.abs(observed_body - obs["agent_pos"][:15]).max() < 1e-9 and np.abs(obs["agent_pos"][:15] - z[:15]).max() < 1e-9
+        views, data = env._ensure_views(), env.sim.data._data
+        shown = obs["pixels"]["external"][::-1, ::-1]
+        assert np.array_equal(shown, views.external_view(data, drawn))
+        assert (np.abs(shown.astype(int) - views.external_view(data, measured).astype(int)).max(-1) > 40).sum() > 20
+    finally:
+        env.close()
