@@ -64,7 +64,7 @@ def figure(report: dict, path: Path, labels: dict[str, str] = LABELS) -> None:
                   [load_embodiment(r).display_name.split(" (")[0] for r in arms], rotation=35, ha="right")
     ax.set_ylabel("success (%), 95% Wilson interval")
     ax.set_ylim(0, 100)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
