@@ -100,6 +100,7 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=100)
     parser.add_argument("--control", choices=CONTROLS, default="none")
     parser.add_argument("--episode-length", type=int, default=300)
+    parser.add_argument("--seed", type=int, default=0, help="torch's seed (initialisation, flow noise) and the batch sampler's")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=JSON", help="a config field (repeatable)")
     args = parser.parse_args()
 
@@ -107,7 +108,7 @@ def main() -> None:
     from lerobot_skelwam.policies.skelwam import SkelWAMConfig
     from lerobot_skelwam.policies.skelwam.modeling_skelwam import SkelWAMPolicy
 
-    torch.manual_seed(0)
+    torch.manual_seed(args.seed)
     overrides = {key: json.loads(value) for key, value in (s.split("=", 1) for s in args.set)}
     if args.control == "blank_views":  # the cache holds the real frames' latents: encode the blanked views instead
         overrides["latent_cache"] = False
@@ -120,7 +121,7 @@ def main() -> None:
     params = policy.get_optim_params()
     optimizer = config.get_optimizer_preset().build(params)
     schedule = config.get_scheduler_preset().build(optimizer, args.steps)
-    pick, losses, start = random.Random(0), [], time.perf_counter()
+    pick, losses, start = random.Random(args.seed), [], time.perf_counter()
     policy.train()
     for _ in tqdm(range(args.steps), desc="training", unit="step"):
         batch = torch.utils.data.default_collate(pick.sample(items, min(args.batch_size, len(items))))

@@ -3,11 +3,13 @@ the same paired held-out trials (issue 18, item 5: "under-trained" as a measured
 
     python experiments/success_vs_steps.py --run runs/src48 --robot panda --trials 20 --jobs 2
 
-Each checkpoint ``train/<method>/stage_b/checkpoints/<step>`` is evaluated through the pipeline's own
+Each checkpoint ``train/<method>/stage_b/checkpoints/<step>`` (the diffusion baseline's
+``train/diffusion/checkpoints/<step>``) is evaluated through the pipeline's own
 ``lerobot-eval`` arguments into ``<run>/eval_steps/<step>`` (resumable: a finished cell is kept); the
 checkpoint the pipeline's eval stage already evaluated (the same weights) is read from ``<run>/eval``.
-Writes ``success_vs_steps.json`` and ``success_vs_steps.png`` into ``<run>/eval_steps``; with
-``--n-action-steps N`` (states executed of each chunk) into ``<run>/eval_steps_n<N>``.
+Writes ``success_vs_steps.json`` and ``success_vs_steps.png`` into ``<run>/eval_steps``; for another
+method into ``<run>/eval_steps_<method>``; with ``--n-action-steps N`` (states executed of each chunk)
+the folder ends in ``_n<N>``. ``--steps 2500,5000`` evaluates those checkpoints only.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ def checkpoints(run: Path, method: str) -> dict[int, Path]:
     return {int(p.name): p / "pretrained_model" for p in sorted(folder.iterdir()) if p.name.isdigit()}
 
 
-def plot(rows: list[dict], path: Path, title: str) -> None:
+def plot(rows: list[dict], path: Path, title: str, xlabel: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -46,7 +48,7 @@ def plot(rows: list[dict], path: Path, title: str) -> None:
     high = [r["wilson_95"][1] - r["success"] for r in rows]
     fig, ax = plt.subplots(figsize=(5, 3.4))
     ax.errorbar(steps, rate, yerr=[low, high], fmt="o-", capsize=4)
-    ax.set(xlabel="Stage B training steps", ylabel="success % (95% Wilson)", ylim=(-2, 102), xticks=steps, title=title)
+    ax.set(xlabel=xlabel, ylabel="success % (95% Wilson)", ylim=(-2, 102), xticks=steps, title=title)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -63,6 +65,7 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--jobs", type=int, default=1, help="lerobot-eval cells at once")
     parser.add_argument("--n-action-steps", type=int, default=0, help="states of each chunk executed (0: each checkpoint's)")
+    parser.add_argument("--steps", default="", help="comma-separated checkpoint steps to evaluate (default: every saved one)")
     args = parser.parse_args()
 
     from lerobot_skelwam.envs.cross10_protocol import RESULTS_FILE, checkpoint_identity, run_protocol
@@ -70,8 +73,14 @@ def main() -> None:
     from lerobot_skelwam.jobs import in_parallel
 
     pipeline = pipeline_of(args.run, episode_length=args.episode_length, device=args.device, n_action_steps=args.n_action_steps)
-    out = args.run / ("eval_steps" + (f"_n{args.n_action_steps}" if args.n_action_steps else ""))
+    out = args.run / ("eval_steps" + ("" if args.method == "skelwam" else f"_{args.method}")
+                      + (f"_n{args.n_action_steps}" if args.n_action_steps else ""))
     saved = checkpoints(args.run, args.method)
+    if args.steps:
+        wanted = [int(step) for step in args.steps.split(",")]
+        if missing := sorted(set(wanted) - set(saved)):
+            parser.error(f"no checkpoint at steps {missing} in {args.run}; saved: {sorted(saved)}")
+        saved = {step: saved[step] for step in wanted}
 
     def outcomes(results: Path, method: str, identity: str) -> list[bool]:
         records = read_results(results) if results.is_file() else []
@@ -95,7 +104,8 @@ def main() -> None:
                      "wilson_95": [100.0 * low, 100.0 * high]})
     out.mkdir(parents=True, exist_ok=True)
     (out / "success_vs_steps.json").write_text(json.dumps(rows, indent=1))
-    plot(rows, out / "success_vs_steps.png", f"{args.method} on {args.robot}, {pipeline.c.tasks}")
+    plot(rows, out / "success_vs_steps.png", f"{args.method} on {args.robot}, {pipeline.c.tasks}",
+         "training steps" if args.method == "diffusion" else "Stage B training steps")
     for r in rows:
         print(f"step {r['step']}: {r['successes']}/{r['episodes']} ({r['success']:.0f}%, 95% {r['wilson_95'][0]:.0f}-{r['wilson_95'][1]:.0f}%)")
 
