@@ -49,15 +49,17 @@ def apply_control(batch: dict, control: str, view_keys: list[str]) -> dict:
     return batch
 
 
-def chunk_error(policy, items: list[dict], control: str) -> float:
-    """Mean |predicted - demonstrated| chunk over the training frames, normalised units, 24 geometric coordinates."""
-    norm, errors = policy.skeleton_normalization, []
+def chunk_error(policy, items: list[dict], control: str) -> tuple[float, float]:
+    """Over 16 of the training frames: the mean |predicted - demonstrated| chunk (normalised units, 24
+    geometric coordinates) and the share of chunk steps whose jaw command (+-1) is the demonstrated one."""
+    norm, errors, jaw = policy.skeleton_normalization, [], []
     policy.eval()
     for item in items[:: max(1, len(items) // 16)]:
         batch = apply_control(torch.utils.data.default_collate([item]), control, policy.config.view_keys)
         predicted = policy.predict_action_chunk(batch)
         errors.append(float((norm.normalize(predicted) - norm.normalize(batch["action"]))[0, :, :24].abs().mean()))
-    return sum(errors) / len(errors)
+        jaw.append(float((predicted[0, :, 24] == batch["action"][0, :, 24]).float().mean()))
+    return sum(errors) / len(errors), sum(jaw) / len(jaw)
 
 
 def rollout(policy, meta, task_key: str, scene_seed: int, control: str, episode_length: int, video_dir: Path) -> dict:
@@ -133,14 +135,14 @@ def main() -> None:
         schedule.step()
         losses.append(info)
     train_s = time.perf_counter() - start
-    error = chunk_error(policy, items, args.control)
+    error, jaw_agreement = chunk_error(policy, items, args.control)
     scene = read_dataset_metadata(args.dataset)[PAIRED_TRIALS_KEY][args.episode]
     if scene["init_state_index"] is not None:
         raise ValueError(f"episode {args.episode} of {args.dataset} is in an init-state scene; rung 1 replays sampled scenes")
     args.output_dir.mkdir(parents=True, exist_ok=True)
     run = rollout(policy, meta, args.task, scene["scene_seed"], args.control, args.episode_length, args.output_dir / "videos")
     result = {"command": shlex.join([sys.executable, *sys.argv]), "train_seconds": round(train_s, 1), "frames": len(items),
-              "chunk_error": round(error, 4), "rollout": run, "losses": losses}
+              "chunk_error": round(error, 4), "jaw_agreement": round(jaw_agreement, 4), "rollout": run, "losses": losses}
     (args.output_dir / "result.json").write_text(json.dumps(result, indent=1))
     print(json.dumps({k: v for k, v in result.items() if k != "losses"}, indent=1))
 

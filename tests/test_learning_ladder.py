@@ -32,6 +32,7 @@ def test_a_policy_trained_on_one_demo_replays_it_closed_loop(tmp_path):
     flow = [sum(step["loss_flow"] for step in part) / len(part) for part in (first, last)]
     assert flow[1] < 0.15 * flow[0], flow
     assert result["chunk_error"] < 0.25, result["chunk_error"]  # normalised units, on the training frames
+    assert result["jaw_agreement"] > 0.95, result["jaw_agreement"]  # the jaw-event head: presence and timing of each switch
     rollout = result["rollout"]
     assert rollout["success"], rollout
     assert rollout["steps"] < 1.3 * result["frames"], rollout  # at the demo's pace, not found by drifting
