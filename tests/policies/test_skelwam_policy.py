@@ -139,6 +139,32 @@ def test_stage_a_updates_only_configured_video_blocks(caplog):
     assert head and all(torch.equal(before[n], dict(policy.named_parameters())[n]) for n in head)
 
 
+@pytest.mark.slow
+def test_stage_b_overfits_a_fixed_batch(tmp_path):
+    policy = stage_b_from_stage_a(tmp_path)
+    batch = make_batch("B")
+    repeated = {k: v.repeat(4, *([1] * (v.ndim - 1))) if torch.is_tensor(v) else v * 4 for k, v in batch.items()}
+    steps = 500
+    optimizer = torch.optim.AdamW(policy.get_optim_params(), lr=3e-3, weight_decay=0.0)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, steps)
+    policy.train()
+    for step in range(steps):
+        loss, _ = policy.forward(repeated)
+        if step == 0:
+            first_loss = loss.item()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        schedule.step()
+    assert loss.item() < 0.2 * first_loss
+    chunk = policy.predict_action_chunk(observation(batch))
+    normaliser = policy.skeleton_normalization
+    rmse = (normaliser.normalize(chunk)[..., :24] - normaliser.normalize(batch["action"])[..., :24]).pow(2).mean().sqrt()
+    print(f"overfit: loss {first_loss:.3f} -> {loss.item():.3f}, 20-step chunk RMSE {rmse:.4f} (normalised)")
+    assert rmse < 0.1
+    assert torch.equal(chunk[..., 24], batch["action"][..., 24])  # presence and timing of the switch
+
+
 def test_save_load_round_trip_keeps_outputs_and_normalisation(tmp_path, stage, caplog):
     stats = {"observation.state": {"mean": torch.linspace(-0.2, 0.3, 25), "std": torch.linspace(0.05, 0.6, 25), "count": [100]}}
     config = SkelWAMConfig.from_preset(f"skelwam_tiny_stage_{stage.lower()}")
