@@ -29,6 +29,8 @@ endif
 
 .PHONY: install demo test bench clean
 
+# --no-compile: no ahead-of-time bytecode; Python compiles the ~20% of the ~24,000 installed modules
+# that get imported, on first import (compiling them all cost about a minute of the install)
 $(VENV)/.installed: pyproject.toml
 	@missing=$$(for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
 	if [ -n "$$missing" ]; then echo "installing system packages: $$missing"; \
@@ -36,7 +38,7 @@ $(VENV)/.installed: pyproject.toml
 	@[ -n "$(PYTHON)" ] || { echo "Python 3.12 is required (LeRobot 0.6 needs >= 3.12); set PYTHON=/path/to/python3.12"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
-	$(VENV)/bin/pip install -q -e ".[test]"
+	$(VENV)/bin/pip install -q --no-compile -e ".[test]"
 	$(VENV)/bin/python -c "import libero.libero" </dev/null >/dev/null
 	touch $@
 
@@ -45,12 +47,13 @@ install: $(VENV)/.installed
 demo: install
 	$(VENV)/bin/skelwam-pipeline --output-dir outputs/demo $(DEMO_ARGS)
 
-# The suite on both cores (pytest-xdist, one test file per worker at a time, one intra-op thread per
-# process: torch's two threads per worker made small models several times slower), then the
+# The suite on both cores (pytest-xdist, one test file per worker at a time, the longest files first
+# (tests/conftest.py), one intra-op thread per process: torch's two threads per worker made small
+# models several times slower), then the
 # real-time robot tests alone, so that no other test's load makes a controller lag; each part prints
 # its 15 slowest tests.
 test: install
-	OMP_NUM_THREADS=1 $(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --durations=15 -m "not realtime"
+	OMP_NUM_THREADS=1 $(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=15 -m "not realtime"
 	$(VENV)/bin/python -m pytest -q --durations=15 -m realtime
 
 bench: install

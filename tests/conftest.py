@@ -31,10 +31,32 @@ def cpu_load(request):
         proc.wait()
 
 
+# The longest files, longest first, in worker-seconds on the 2-core CI machine (fresh-clone runs of
+# 2026-12-18). `make test` hands whole files to its two workers in collection order
+# (--dist loadfile --no-loadscope-reorder), so these start first and the short files fill in behind
+# them; xdist's own order (most tests first) started the one-test pipeline and ladder files last.
+LONGEST_FILES = (
+    "envs/test_libero_cross10_env.py",  # 567
+    "test_pipeline.py",  # 341
+    "test_learning_ladder.py",  # 271
+    "dataset_converters/test_scripted_expert.py",  # 254
+    "envs/test_cross10_protocol.py",  # 190
+    "dataset_converters/test_convert_libero.py",  # 187
+    "policies/test_fitted_autoencoder.py",  # 117
+    "test_packaging.py",  # 93
+)
+
+
+def _start_rank(item) -> int:
+    relative = item.path.relative_to(Path(__file__).parent).as_posix()
+    return LONGEST_FILES.index(relative) if relative in LONGEST_FILES else len(LONGEST_FILES)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if REALTIME_TESTS in Path(item.fspath).parents:
+        if REALTIME_TESTS in item.path.parents:
             item.add_marker(pytest.mark.realtime)
+    items.sort(key=_start_rank)  # stable: each file keeps its own order
 
 
 @pytest.fixture(params=ALL_EMBODIMENTS)
