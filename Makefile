@@ -30,7 +30,7 @@ endif
 .PHONY: install demo test bench clean
 
 # --no-compile: no ahead-of-time bytecode; Python compiles the ~20% of the ~24,000 installed modules
-# that get imported, on first import (compiling them all cost about a minute of the install)
+# that get imported, on first import (compiling them all made a fresh install 3.0-3.3 min instead of 1.6)
 $(VENV)/.installed: pyproject.toml
 	@missing=$$(for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
 	if [ -n "$$missing" ]; then echo "installing system packages: $$missing"; \

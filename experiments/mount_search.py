@@ -1,24 +1,30 @@
 """Choose each target arm's LIBERO-Cross10 installation (``simulation.mount`` in ``robot_configs/``)
 by a grid search instead of by hand.
 
-A mount is the arm's base pose relative to where LIBERO mounts the Panda's base: an offset towards
-the table (x, m), a riser (z, m), a yaw (rad), and for the continuum arm a forward-down tilt (pitch
-about y, rad). For each candidate, the arm's eef decoder starts at the Panda's initial TCP pose
-(multi-start IK) and then follows, warm-started, every ``--stride``-th TCP pose of the first
-``--demos`` scripted demonstrations of each task (the Panda's recorded joints by FK, Panda base
-frame). Per task it scores the share of poses reached (1 mm, 0.5 deg, with the arm's body clear of
-the table: the interior centerline samples p_1..p_3 ``BODY_CLEARANCE`` above the Panda's base plane,
-which the table top lies 12 mm below and the floor scenes' floor at), the joint-limit margin
-(5th percentile over the poses, rad) and the control periods one demo step needs at the arm's
-velocity limits (95th percentile: the interface's slow-down). The start is solved as the env
-solves it (``initial_configuration``'s seeds) and must lie ``START_MARGIN`` inside every joint limit,
-so the arm can move from it in every direction. Of the mounts that do, the chosen one reaches every
-pose and has the largest worst-task margin less ``SLOW_PENALTY`` per period of slow-down beyond one;
+A mount is the arm's base pose relative to where LIBERO mounts the Panda's base, (x, y, z) metres
+and (roll, pitch, yaw) radians as ``simulation.mount`` has them. The grid searches an offset towards
+the table (x), a riser (z) and for the continuum arm a forward-down tilt (pitch about y). For each
+candidate, the arm's eef decoder starts at the Panda's initial TCP pose (multi-start IK) and then
+follows, warm-started, every ``--stride``-th TCP pose of the first ``--demos`` scripted
+demonstrations of each task (the Panda's recorded joints by FK, Panda base frame). Per task it
+scores the share of poses reached (1 mm, 0.5 deg, with the arm's body clear of the table: the
+interior centerline samples p_1..p_3 ``BODY_CLEARANCE`` above the Panda's base plane, which the
+table top lies 12 mm below and the floor scenes' floor at), the joint-limit margin (5th percentile
+over the poses, rad) and the control periods one demo step needs at the arm's velocity limits (95th
+percentile: the interface's slow-down). The start is solved as the env solves it
+(``initial_configuration``'s seeds) and must lie ``START_MARGIN`` inside every joint limit, so the
+arm can move from it in every direction. Of the mounts that do, the chosen one reaches every pose
+and has the largest worst-task margin less ``SLOW_PENALTY`` per period of slow-down beyond one;
 without a mount that reaches everything, the one that reaches most. Yaw is not searched: every rigid
 target's first joint turns about its base's z axis, so a base yaw only shifts joint 1, whose range
 (at least +-2.88 rad) is centred on the workspace at yaw 0.
 
     python experiments/mount_search.py --demos-dir outputs/replay/demos --robots all [--write]
+
+``--anchored N`` (the continuum arm) searches instead N start-anchored mounts: each of N random
+configurations x_s (a quarter of the way inside its limits) defines the mount that puts its TCP
+exactly at the Panda's start TCP pose, then ``--refine`` rounds perturb the best three x_s
+(0.15 rad). The grid cannot do this for an arm whose reachable orientations depend on its whole tilt.
 
 ``--write`` puts the choice into ``robot_configs/<arm>.yaml``, marked as an assumption with today's
 date. It prints each arm's margin per task. Risers are not modelled as bodies.
@@ -44,6 +50,7 @@ X_GRID = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)  # metres towards the table (beyond ~0.2
 Z_GRID = (0.0, 0.1, 0.2, 0.3)  # metres of riser
 PITCH_GRID = (1.6, 2.0, 2.4)  # rad, the continuum arm's forward-down tilt
 REFINE = (0.05, 0.05, 0.2)  # half spacings of x, z (m) and pitch (rad)
+ANCHOR_NOISE = 0.15  # rad, the perturbation of a start-anchored mount's start configuration per refinement
 SLOW_PENALTY = 0.05  # rad of margin given up per control period of slow-down beyond one
 START_MARGIN = 0.2  # rad, the least distance of the start configuration from every joint limit
 BODY_CLEARANCE = 0.05  # metres above the Panda's base plane for the arm's interior centerline samples (link radii)
@@ -73,25 +80,67 @@ def demo_paths(demos_dir: Path, demos: int, stride: int) -> dict[str, list[np.nd
     return paths
 
 
-def candidates(continuum: bool, around: tuple | None = None) -> list[tuple[float, float, float, float]]:
-    """(x, z, yaw, pitch) mounts to try: the coarse grid, or the neighbours of mount ``around``."""
+def candidates(continuum: bool, around: tuple | None = None) -> list[tuple[float, ...]]:
+    """(x, y, z, roll, pitch, yaw) mounts to try: the coarse grid, or the neighbours of mount ``around``."""
     pitches = PITCH_GRID if continuum else (0.0,)
     if around is None:
-        return [(x, z, 0.0, p) for x, z, p in itertools.product(X_GRID, Z_GRID, pitches)]
-    x0, z0, _, p0 = around
+        return [(x, 0.0, z, 0.0, p, 0.0) for x, z, p in itertools.product(X_GRID, Z_GRID, pitches)]
+    x0, _, z0, _, p0, _ = around
     dx, dz, dp = REFINE
     near = itertools.product((x0 - dx, x0, x0 + dx), (z0 - dz, z0, z0 + dz), (p0 - dp, p0, p0 + dp) if continuum else (0.0,))
-    return [(round(x, 3), round(z, 3), 0.0, round(p, 3)) for x, z, p in near if x >= 0 and z >= 0 and (x, z, p) != (x0, z0, p0)]
+    return [(round(x, 3), 0.0, round(z, 3), 0.0, round(p, 3), 0.0) for x, z, p in near
+            if x >= 0 and z >= 0 and (x, z, p) != (x0, z0, p0)]
 
 
-def mount_pose(x: float, z: float, yaw: float, pitch: float):
+def mount_pose(x: float, y: float, z: float, roll: float, pitch: float, yaw: float):
+    """The base pose (``Pose``, Panda base frame) of mount (x, y, z) m, (roll, pitch, yaw) rad, as ``mount_transform`` reads it."""
+    import mujoco
+
     from lerobot_skelwam.envs.robosuite_models import Pose
 
     quat = np.zeros(4)
-    import mujoco
+    mujoco.mju_euler2Quat(quat, np.array([roll, pitch, yaw]), "xyz")
+    return Pose(np.array([x, y, z]), quat)
 
-    mujoco.mju_euler2Quat(quat, np.array([0.0, pitch, yaw]), "xyz")
-    return Pose(np.array([x, 0.0, z]), quat)
+
+def anchored_mount(name: str, x_start: torch.Tensor) -> tuple[float, ...]:
+    """The mount (x, y, z, roll, pitch, yaw) that puts arm ``name``'s TCP at configuration ``x_start``
+    exactly at the Panda's initial TCP pose."""
+    from scipy.spatial.transform import Rotation
+
+    from lerobot_skelwam.embodiments import load_embodiment
+    from lerobot_skelwam.envs.libero_robots import panda_initial_tcp
+
+    p, R = load_embodiment(name).tcp_pose(x_start)
+    T_base_tcp = np.eye(4)
+    T_base_tcp[:3, :3], T_base_tcp[:3, 3] = R.numpy(), p.numpy()
+    M = panda_initial_tcp().matrix() @ np.linalg.inv(T_base_tcp)
+    roll, pitch, yaw = Rotation.from_matrix(M[:3, :3]).as_euler("XYZ")  # intrinsic x-y-z, MuJoCo's "xyz"
+    return (*(float(v) for v in M[:3, 3]), float(roll), float(pitch), float(yaw))
+
+
+def anchored_search(name: str, paths: dict[str, list[np.ndarray]], stride: int, count: int, rounds: int) -> dict:
+    """``count`` start-anchored mounts of random start configurations, then ``rounds`` perturbations
+    of the best three; mounts whose base lies below the Panda's base plane are skipped."""
+    from lerobot_skelwam.embodiments import load_embodiment
+
+    torch.set_num_threads(1)
+    e = load_embodiment(name)
+    g = torch.Generator().manual_seed(0)
+    lo, hi = e.position_limits[:, 0], e.position_limits[:, 1]
+    starts = lo + (hi - lo) * (0.125 + 0.75 * torch.rand(count, e.dof, generator=g, dtype=torch.float64))
+    results = []
+    for round_ in range(rounds + 1):
+        for x_start in starts:
+            mount = anchored_mount(name, x_start)
+            if mount[2] >= 0.0:
+                results.append({**evaluate(name, mount, paths, stride), "anchor": x_start})
+        best = sorted(results, key=lambda r: r["score"], reverse=True)[:3]
+        print(f"{name}: round {round_}, {len(results)} mounts, best reach {[round(r['reached'], 3) for r in best]}", flush=True)
+        anchors = torch.stack([r["anchor"] for r in best])
+        noise = ANCHOR_NOISE * torch.randn(12, len(anchors), e.dof, generator=g, dtype=torch.float64)
+        starts = torch.minimum(torch.maximum((anchors + noise).reshape(-1, e.dof), lo), hi)
+    return {"robot": name, "best": best[0], "tried": len(results)}
 
 
 @functools.cache
@@ -104,7 +153,7 @@ def _decoder(name: str):
 
 
 def evaluate(name: str, mount: tuple, paths: dict[str, list[np.ndarray]], stride: int) -> dict:
-    """Reach, margin and slow-down per task of arm ``name`` on ``mount`` (x, z, yaw, pitch)."""
+    """Reach, margin and slow-down per task of arm ``name`` on ``mount`` (x, y, z, roll, pitch, yaw)."""
     from lerobot_skelwam.embodiments import load_embodiment
     from lerobot_skelwam.envs.libero_robots import START_NEAREST_SEEDS, panda_initial_tcp
 
@@ -165,18 +214,18 @@ def search(name: str, paths: dict[str, list[np.ndarray]], stride: int) -> dict:
 
 def write_mount(name: str, best: dict) -> None:
     """Replace the installation block of ``robot_configs/<name>.yaml`` (its comment and ``simulation``)."""
-    x, z, yaw, pitch = best["mount"]
+    x, y, z, roll, pitch, yaw = best["mount"]
     path = CONFIGS / f"{name}.yaml"
     text = path.read_text()
     text = re.sub(r"\n# LIBERO-Cross10 installation\..*?\nsimulation:\n(  .*\n)*", "\n", text, flags=re.S).rstrip("\n") + "\n"
-    rpy = f", rpy: [0.0, {pitch:.2f}, {yaw:.2f}]" if pitch or yaw else ""
+    rpy = f", rpy: [{roll:.3f}, {pitch:.3f}, {yaw:.3f}]" if roll or pitch or yaw else ""
     reach = ("reaches the Panda's start TCP pose and the scripted demos' TCP poses of every task" if best["reached"] >= REACHED
              else f"reaches no more than {100 * best['reached']:.1f}% of the scripted demos' TCP poses of its worst task")
     text += (f"# LIBERO-Cross10 installation. ASSUMPTION ({datetime.date.today()}, experiments/mount_search.py): of the\n"
              f"# searched mounts this one {reach}\n"
              f"# within the joint limits; worst-task 5th-percentile limit margin {best['margin']:.2f} rad, slow-down\n"
              f"# {best['slowdown']:.2f}. A riser is not modelled as a body.\n"
-             f"simulation:\n  mount: {{pos: [{x:.2f}, 0.0, {z:.2f}]{rpy}}}\n")
+             f"simulation:\n  mount: {{pos: [{x:.3f}, {y:.3f}, {z:.3f}]{rpy}}}\n")
     path.write_text(text)
 
 
@@ -188,6 +237,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--stride", type=int, default=10, help="every stride-th demo step is followed")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--write", action="store_true", help="write the chosen mounts into robot_configs/")
+    parser.add_argument("--anchored", type=int, default=0, metavar="N", help="N start-anchored mounts instead of the grid (continuum arm)")
+    parser.add_argument("--refine", type=int, default=3, help="perturbation rounds of the best start-anchored mounts")
     args = parser.parse_args(argv)
 
     from lerobot_skelwam.embodiments import target_embodiment_names
@@ -196,9 +247,10 @@ def main(argv: list[str] | None = None) -> None:
     paths = demo_paths(args.demos_dir, args.demos, args.stride)
     tasks = ["start", *paths]
     print(f"tasks: {', '.join(tasks)}\n")
-    print(f"{'arm':<14} {'mount (x, z, yaw, pitch)':<26} reach  margin  slow  | per task: limit margin (rad) / poses reached (%)")
+    print(f"{'arm':<14} {'mount (x, y, z, roll, pitch, yaw)':<40} reach  margin  slow  | per task: limit margin (rad) / poses reached (%)")
     with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(search, robot, paths, args.stride) for robot in robots]
+        futures = [pool.submit(anchored_search, robot, paths, args.stride, args.anchored, args.refine) if args.anchored
+                   else pool.submit(search, robot, paths, args.stride) for robot in robots]
         for future in as_completed(futures):
             result = future.result()
             report(result, tasks, args.write)
@@ -210,7 +262,7 @@ def report(result: dict, tasks: list[str], write: bool) -> None:
     """Print one arm's chosen mount and margins per task; with ``write``, put it into robot_configs/."""
     b = result["best"]
     per_task = " ".join(f"{b['tasks'][t]['margin']:5.2f}/{100 * b['tasks'][t]['reached']:3.0f}" for t in tasks)
-    print(f"{result['robot']:<14} {str(tuple(round(v, 2) for v in b['mount'])):<26} {100 * b['reached']:5.1f}% {b['margin']:6.2f} "
+    print(f"{result['robot']:<14} {str(tuple(round(v, 2) for v in b['mount'])):<40} {100 * b['reached']:5.1f}% {b['margin']:6.2f} "
           f"{b['slowdown']:5.2f} | {per_task}", flush=True)
     if write:
         write_mount(result["robot"], b)

@@ -39,6 +39,9 @@ class GripperConfig:
     tcp: BodyPose | None = None
     # which end of the native gripper actuator's control range opens the jaw ("upper" or "lower")
     open_ctrl: str = "upper"
+    # metres (actuator units) past the closing end of the native gripper actuator's control range that
+    # the closing command targets, so a jaw blocked near its closed limit still squeezes (position servo)
+    close_overshoot: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -103,9 +106,12 @@ def load_config(path: Path) -> EmbodimentConfig:
         raise EmbodimentConfigError(f"{where}: a native gripper needs joints, stroke and tcp")
     if g.get("open_ctrl", "upper") not in ("upper", "lower"):
         raise EmbodimentConfigError(f"{where}: gripper.open_ctrl must be 'upper' or 'lower'")
+    if "close_overshoot" in g and (g["type"] != "native" or not float(g["close_overshoot"]) >= 0.0):
+        raise EmbodimentConfigError(f"{where}: gripper.close_overshoot must be >= 0, and only a native gripper has it")
     gripper = GripperConfig(
         type=g["type"],
         open_ctrl=g.get("open_ctrl", "upper"),
+        close_overshoot=float(g.get("close_overshoot", 0.0)),
         stroke=float(g["stroke"]) if "stroke" in g else None,
         joints=tuple(g.get("joints", ())),
         tcp=_pose(g["tcp"], f"{where}: gripper.tcp") if "tcp" in g else None,

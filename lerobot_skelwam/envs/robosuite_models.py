@@ -194,6 +194,15 @@ def _gripper_spec(embodiment: Embodiment, full: mujoco.MjSpec, T_fbody_hand: Pos
         _jaw_actuator(gripper, left, gripper.joint(left).range)
     if not gripper.actuators:
         raise ValueError(f"{cfg.name}: the gripper has no actuator to drive the jaw")
+    if cfg.gripper.close_overshoot:  # robosuite maps the closing action to this end of the range
+        closing = 0 if cfg.gripper.open_ctrl == "upper" else 1
+        for act in gripper.actuators:
+            ctrlrange = list(act.ctrlrange)
+            if act.inheritrange:  # the joint's range about its centre, as the compiler would set it
+                lo, hi = gripper.joint(act.target).range
+                ctrlrange = [(lo + hi) / 2 + act.inheritrange * (v - (lo + hi) / 2) for v in (lo, hi)]
+            ctrlrange[closing] += cfg.gripper.close_overshoot * (-1.0 if closing == 0 else 1.0)
+            act.ctrlrange, act.inheritrange = ctrlrange, 0.0
     _flatten(gripper, full.meshdir, full.texturedir)
     return gripper
 

@@ -67,3 +67,29 @@ def test_initial_configuration_reaches_the_panda_start(name):
     # the continuum arm's installation trades 2.2 mm at the start for reaching the table (feagine_a03.yaml)
     tolerance = 5e-3 if name == "feagine_a03" else 1e-3
     assert float((p - torch.from_numpy(goal.pos)).norm()) < tolerance
+
+
+
+SQUEEZE_GAP = 2e-3  # m: a finger blocked this far from its closed limit (a bowl's rim between the pads)
+
+
+def test_the_arx_jaw_blocked_near_closed_still_squeezes():
+    """robosuite maps the closing action to the closing end of the gripper actuator's range. The ARX
+    L5's ends 0.06 m past the closed limit (``close_overshoot``), so its jaw blocked 2 mm from closed
+    squeezes with at least 2 N; with its model's own target (the closed limit) the servo gives 0.08 N,
+    and the bowl slipped out of it in every replay."""
+    e = load_embodiment("arx_l5")
+    gripper = mujoco.MjModel.from_xml_string(robosuite_parts(e).gripper_xml)
+    data = mujoco.MjData(gripper)
+    (act,) = range(gripper.nu)
+    joint = gripper.actuator_trnid[act, 0]
+    closed = gripper.jnt_range[joint, 0]  # the range's upper end opens (open_ctrl: upper)
+    assert e.config.gripper.open_ctrl == "upper"
+    assert gripper.actuator_ctrlrange[act, 0] == pytest.approx(closed - e.config.gripper.close_overshoot, abs=1e-9)
+    data.qpos[gripper.jnt_qposadr[joint]] = closed + SQUEEZE_GAP
+    forces = []
+    for target in (gripper.actuator_ctrlrange[act, 0], closed):
+        data.ctrl[act] = target
+        mujoco.mj_forward(gripper, data)
+        forces.append(abs(float(data.actuator_force[act])))
+    assert forces[0] >= 2.0 and forces[1] < 0.1, forces
