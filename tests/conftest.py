@@ -48,7 +48,8 @@ LONGEST_FILES = (
 
 
 def _start_rank(item) -> int:
-    relative = item.path.relative_to(Path(__file__).parent).as_posix()
+    root = Path(__file__).parent
+    relative = item.path.relative_to(root).as_posix() if item.path.is_relative_to(root) else None
     return LONGEST_FILES.index(relative) if relative in LONGEST_FILES else len(LONGEST_FILES)
 
 

@@ -69,7 +69,6 @@ def test_initial_configuration_reaches_the_panda_start(name):
     assert float((p - torch.from_numpy(goal.pos)).norm()) < tolerance
 
 
-
 SQUEEZE_GAP = 2e-3  # m: a finger blocked this far from its closed limit (a bowl's rim between the pads)
 
 
