@@ -1,9 +1,15 @@
 """Per-arm success with 95% Wilson intervals for methods drawn from several protocol folders, as
 ``transfer_cross_spatial.figure`` draws one run: each ``FOLDER:METHOD=LABEL`` takes METHOD's episodes
 from ``FOLDER/results.jsonl`` and shows them as LABEL (so two evaluations of one method, e.g. before
-and after an env change, stand side by side). It also prints the table with the pooled row of the
-arms given by ``--pool``.
+and after an env change, stand side by side). A ``COUNTS.json:METHOD=LABEL`` source takes the
+per-arm counts recorded in a file instead (``{"methods": {METHOD: {robot: [successes, trials]}}}``,
+e.g. ``docs/transfer_counts.json``, for runs whose folders are gone; trial pairing is not kept).
+It also prints the table with the pooled row of the arms given by ``--pool``.
 
+    python experiments/transfer_figure.py --output docs/transfer_three_methods.png \\
+        --pool ur5e,ur10e,flexiv_rizon4,kuka_iiwa14 \\
+        docs/transfer_counts.json:skelwam="SkelWAM" docs/transfer_counts.json:skelwam_wo_v="w/o-V (native RGB)" \\
+        runs/src48wv/eval:diffusion="Diffusion policy (native, EEF-IK)"
     python experiments/transfer_figure.py --output docs/transfer_drawn_state.png \\
         --pool ur5e,ur10e,flexiv_rizon4,kuka_iiwa14 \\
         runs/src48/eval_nas20:skelwam="SkelWAM, measured body drawn" \\
@@ -14,6 +20,7 @@ arms given by ``--pool``.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -25,15 +32,25 @@ from transfer_cross_spatial import arm_order, figure, per_arm  # noqa: E402
 
 
 def parse_source(text: str) -> tuple[Path, str, str]:
-    """``FOLDER:METHOD=LABEL`` -> (folder, method, label)."""
+    """``FOLDER:METHOD=LABEL`` or ``COUNTS.json:METHOD=LABEL`` -> (folder or file, method, label)."""
     try:
         where, label = text.split("=", 1)
         folder, method = where.rsplit(":", 1)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected FOLDER:METHOD=LABEL, got {text!r}") from None
-    if not (Path(folder) / "results.jsonl").is_file():
-        raise argparse.ArgumentTypeError(f"{folder} has no results.jsonl")
+    if not (folder.endswith(".json") and Path(folder).is_file()) and not (Path(folder) / "results.jsonl").is_file():
+        raise argparse.ArgumentTypeError(f"{folder} is neither a counts file nor a folder with results.jsonl")
     return Path(folder), method, label
+
+
+def episodes_of(source: Path, method: str, task: str) -> list[dict]:
+    """``method``'s episodes: a protocol folder's records, or one outcome per trial counted in a counts file."""
+    if source.suffix != ".json":
+        return [r for r in read_results(source / "results.jsonl") if r["method"] == method]
+    recorded = json.loads(source.read_text())
+    counts, task = recorded["methods"].get(method, {}), recorded.get("task", task)
+    return [{"method": method, "robot": robot, "task": task, "success": i < k}
+            for robot, (k, n) in counts.items() for i in range(n)]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -41,13 +58,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("sources", nargs="+", type=parse_source, metavar="FOLDER:METHOD=LABEL")
     parser.add_argument("--output", type=Path, required=True, help="the PNG to write")
     parser.add_argument("--pool", default="", help="comma-separated arms of the pooled row (e.g. those with a replay ceiling >= 90%%)")
+    parser.add_argument("--task", default="cross_spatial_0", help="the task of the trials of a counts file that names none")
     args = parser.parse_args(argv)
     episodes, labels = [], {}
-    for i, (folder, method, label) in enumerate(args.sources):
+    for i, (source, method, label) in enumerate(args.sources):
         key = f"m{i}"
-        mine = [r | {"method": key} for r in read_results(folder / "results.jsonl") if r["method"] == method]
+        mine = [r | {"method": key} for r in episodes_of(source, method, args.task)]
         if not mine:
-            raise SystemExit(f"{folder}/results.jsonl has no episodes of method {method!r}")
+            raise SystemExit(f"{source} has no episodes of method {method!r}")
         episodes += mine
         labels[key] = label
     report = build_report(episodes)

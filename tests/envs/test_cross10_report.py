@@ -114,3 +114,30 @@ def test_records_are_validated_strictly_and_a_cut_off_last_line_is_recovered(tmp
     path.write_text(json.dumps(good)[:30] + "\n" + json.dumps(good) + "\n")  # cut off inside the file: an error
     with pytest.raises(ValueError, match="results.jsonl:1"):
         read_results(path)
+
+
+def test_transfer_figure_pools_a_counts_file_with_a_results_folder(tmp_path, capsys):
+    """``experiments/transfer_figure.py`` takes a method's per-arm counts from a counts file and another's
+    episodes from a protocol folder: the printed table and pooled row count both, and the PNG is written."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("transfer_figure", root / "experiments" / "transfer_figure.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    counts = tmp_path / "counts.json"
+    counts.write_text(json.dumps({"methods": {"skelwam": {"panda": [3, 4], "ur5e": [2, 4], "kuka_iiwa14": [1, 4]}}}))
+    folder = tmp_path / "eval"
+    folder.mkdir()
+    (folder / "results.jsonl").write_text("".join(json.dumps({"method": "diffusion", "robot": r, "task": "cross_spatial_0", "trial": t,
+                                                              "success": r == "panda" or t == 0}) + "\n"
+                                                  for r in ("panda", "ur5e") for t in range(4)))
+    png = tmp_path / "figure.png"
+    module.main(["--output", str(png), "--pool", "ur5e,kuka_iiwa14", f"{counts}:skelwam=S", f"{folder}:diffusion=D"])
+    out = capsys.readouterr().out
+    assert "| Franka Emika Panda | 3/4 " in out and "| 4/4 " in out
+    assert "**pooled: ur5e, kuka_iiwa14** | 3/8 " in out and "| 1/4 " in out.splitlines()[-2]
+    assert png.stat().st_size > 1000
+    with pytest.raises(SystemExit, match="no episodes of method 'absent'"):
+        module.main(["--output", str(png), f"{counts}:absent=A"])
