@@ -15,6 +15,14 @@ gripper:
   type: native
   joints: [left_finger, right_finger]
   stroke: 0.072
+  # ASSUMPTION (2026-12-23): grip pads 7 mm thick on each finger's face. The model's bare fingers stop
+  # 15 mm apart at their closed limit (0.021 m each), so a bowl's rim passed between them; with the pads
+  # the closed gap is 1 mm (the Panda's fingers close to touching).
+  pad_thickness: 0.007
+  # ASSUMPTION (2026-12-23): the closing command targets 0.01 m past the closed limit. A rim stops the
+  # padded fingers 6 mm from closed, where the model's servo (300 N/m, target the closed limit) squeezed
+  # with 1.8 N and the bowl slid out as it rose; with the overshoot 4.7 N (cross_spatial_0 demo 0).
+  close_overshoot: 0.01
   # Between the fingers 9.2 mm inside the fingertips (as LIBERO's Panda's TCP is), 0.1272 m along
   # gripper_link's x (approach; the model's pinch site is at 0.1 m); fingers travel along y. TCP z = link x,
   # TCP x = link z (so that the Panda's start orientation puts wrist_rotate mid-range: with TCP x =

@@ -16,6 +16,11 @@ gripper:
   joints: [left_driver_joint, right_driver_joint]
   stroke: 0.085
   open_ctrl: lower         # the tendon actuator closes the jaw towards 255
+  # ASSUMPTION (2026-12-23): grip pads 4 mm thick on the finger pads' faces. With the bare pads the
+  # linkage fingers, which sweep along the approach as they close, met a bowl's rim with one fingertip's
+  # edge and the other finger 23 mm higher, and the bowl slipped out as it rose (cross_spatial_0 demo 0,
+  # contacts per step); with the pads the fingers meet it earlier in their sweep and hold it.
+  pad_thickness: 0.004
   # Fingers travel along y. The TCP lies 9.2 mm inside the fingertips, as LIBERO's Panda's does (its
   # collision geoms reach 9.2 mm past its TCP along the approach), so the skeleton's TCP means the same
   # contact geometry on every gripper; the model's link_tcp site (0.172 m) is 1.2 mm inside them.

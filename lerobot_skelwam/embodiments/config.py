@@ -42,6 +42,9 @@ class GripperConfig:
     # metres (actuator units) past the closing end of the native gripper actuator's control range that
     # the closing command targets, so a jaw blocked near its closed limit still squeezes (position servo)
     close_overshoot: float = 0.0
+    # metres added to the inner face of the native gripper's finger pads (collision boxes facing the
+    # jaw's centre plane), as grip pads fitted to bare fingers would (simulation only)
+    pad_thickness: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -108,10 +111,13 @@ def load_config(path: Path) -> EmbodimentConfig:
         raise EmbodimentConfigError(f"{where}: gripper.open_ctrl must be 'upper' or 'lower'")
     if "close_overshoot" in g and (g["type"] != "native" or not float(g["close_overshoot"]) >= 0.0):
         raise EmbodimentConfigError(f"{where}: gripper.close_overshoot must be >= 0, and only a native gripper has it")
+    if "pad_thickness" in g and (g["type"] != "native" or not float(g["pad_thickness"]) >= 0.0):
+        raise EmbodimentConfigError(f"{where}: gripper.pad_thickness must be >= 0, and only a native gripper has it")
     gripper = GripperConfig(
         type=g["type"],
         open_ctrl=g.get("open_ctrl", "upper"),
         close_overshoot=float(g.get("close_overshoot", 0.0)),
+        pad_thickness=float(g.get("pad_thickness", 0.0)),
         stroke=float(g["stroke"]) if "stroke" in g else None,
         joints=tuple(g.get("joints", ())),
         tcp=_pose(g["tcp"], f"{where}: gripper.tcp") if "tcp" in g else None,

@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 
 from ..embodiments import Embodiment
+from ..embodiments.config import EmbodimentConfig
 from ..embodiments.model import SITE_FLANGE, SITE_TCP, subtree_bodies
 from ..vision.camera import R_MUJOCO_OPENCV, T_TCP_WRIST_CAMERA, WRIST_FOVY_DEG
 
@@ -135,16 +136,57 @@ def _graft(source: mujoco.MjSpec, body: str, root_name: str, pose: Pose) -> mujo
     return spec
 
 
-def _settle_open_jaw(gripper: mujoco.MjSpec, open_ctrl: str) -> np.ndarray:
-    """Gripper joint positions with the actuators held at their opening end for 1 s."""
+def _open_jaw(gripper: mujoco.MjSpec, open_ctrl: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The gripper model and its state after 1 s with the actuators held at their opening end, from
+    the model's reference configuration brought within the joint limits (the ViperX's fingers cross
+    at 0, which thickened pads could not pass)."""
     model = gripper.copy().compile()
     model.opt.gravity[:] = 0
     data = mujoco.MjData(model)
+    for j in np.flatnonzero(model.jnt_limited):
+        data.qpos[model.jnt_qposadr[j]] = np.clip(data.qpos[model.jnt_qposadr[j]], *model.jnt_range[j])
     end = 1 if open_ctrl == "upper" else 0
     data.ctrl[:] = model.actuator_ctrlrange[:, end]
     for _ in range(int(1.0 / model.opt.timestep)):
         mujoco.mj_step(model, data)
+    return model, data
+
+
+def _settle_open_jaw(gripper: mujoco.MjSpec, open_ctrl: str) -> np.ndarray:
+    """Gripper joint positions with the jaw open (``_open_jaw``)."""
+    model, data = _open_jaw(gripper, open_ctrl)
     return np.array([data.qpos[model.jnt_qposadr[j]] for j in range(model.njnt)])
+
+
+def _thicken_finger_pads(gripper: mujoco.MjSpec, cfg: EmbodimentConfig) -> None:
+    """Grow the gripper's finger pads by ``gripper.pad_thickness`` metres on their face towards the
+    jaw's centre plane (TCP y = 0, the jaw open). A pad is a collision box whose thinnest axis lies
+    along the fingers' travel (TCP y), off the centre plane; other geoms are left alone."""
+    model, data = _open_jaw(gripper, cfg.gripper.open_ctrl)
+    tcp = model.body(EEF_BODY).id
+    y_tcp, p_tcp = data.xmat[tcp].reshape(3, 3)[:, 1], data.xpos[tcp]
+    grown = 0
+    for body in gripper.bodies[1:]:
+        b = model.body(body.name).id
+        R_body, p_body = data.xmat[b].reshape(3, 3), data.xpos[b]
+        y_body = R_body.T @ y_tcp  # the fingers' travel in this body's frame
+        for geom in body.geoms:
+            if geom.type != mujoco.mjtGeom.mjGEOM_BOX or not (geom.contype or geom.conaffinity):
+                continue
+            R_geom = np.zeros(9)
+            mujoco.mju_quat2Mat(R_geom, np.asarray(geom.quat, dtype=float))
+            along = R_geom.reshape(3, 3).T @ y_body
+            size = np.asarray(geom.size, dtype=float).copy()
+            k = int(np.argmin(size))
+            side = float((p_body + R_body @ np.asarray(geom.pos) - p_tcp) @ y_tcp)
+            if abs(along[k]) < 0.9 or abs(side) < 1e-3:
+                continue
+            size[k] += cfg.gripper.pad_thickness / 2
+            geom.size = size.tolist()
+            geom.pos = (np.asarray(geom.pos) - np.sign(side) * cfg.gripper.pad_thickness / 2 * y_body).tolist()
+            grown += 1
+    if not grown:
+        raise ValueError(f"{cfg.name}: gripper.pad_thickness is set, but the gripper has no collision box facing the jaw")
 
 
 def _wrist_camera_in_tcp() -> Pose:
@@ -267,6 +309,8 @@ def robosuite_parts(embodiment: Embodiment) -> RobosuiteParts:
 
     gripper = _gripper_spec(embodiment, full, T_fbody_hand, T_hand_tcp)
     robot = _robot_spec(embodiment, full, model, data, gripper_roots, gripper_bodies, sim_joints, T_hand_tcp)
+    if cfg.gripper.pad_thickness:
+        _thicken_finger_pads(gripper, cfg)
     gripper_init = _settle_open_jaw(gripper, cfg.gripper.open_ctrl)
     return RobosuiteParts(_flat_xml(robot), _flat_xml(gripper), sim_joints, gripper_init, cfg.gripper.open_ctrl)
 

@@ -99,6 +99,9 @@ def test_malformed_description_is_rejected(tmp_path):
     bad.write_text(good.replace("gripper: {type: shared}", "gripper: {type: shared, close_overshoot: 0.06}"))
     with pytest.raises(EmbodimentConfigError, match="close_overshoot must be >= 0, and only a native gripper"):
         load_config(bad)
+    bad.write_text(good.replace("gripper: {type: shared}", "gripper: {type: shared, pad_thickness: 0.004}"))
+    with pytest.raises(EmbodimentConfigError, match="pad_thickness must be >= 0, and only a native gripper"):
+        load_config(bad)
 
 
 def test_missing_robot_models_give_one_clear_error(tmp_path):

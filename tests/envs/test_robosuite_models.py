@@ -1,12 +1,16 @@
 """The robosuite models of LIBERO-Cross10 are cut from the registry model: same kinematics, the
 same gripper bodies in the same place, one motor per joint."""
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pytest
 import torch
 
-from lerobot_skelwam.embodiments import load_embodiment, target_embodiment_names
+from lerobot_skelwam._assets import robot_configs_dir
+from lerobot_skelwam.embodiments import RigidEmbodiment, load_embodiment, target_embodiment_names
+from lerobot_skelwam.embodiments.config import load_gripper_params
 from lerobot_skelwam.embodiments.model import SITE_TCP
 from lerobot_skelwam.envs.libero_robots import initial_configuration, panda_initial_tcp, register_libero_robot
 from lerobot_skelwam.envs.robosuite_models import mount_transform, robosuite_parts
@@ -69,15 +73,13 @@ def test_initial_configuration_reaches_the_panda_start(name):
     assert float((p - torch.from_numpy(goal.pos)).norm()) < tolerance
 
 
-SQUEEZE_GAP = 2e-3  # m: a finger blocked this far from its closed limit (a bowl's rim between the pads)
-
-
-def test_the_arx_jaw_blocked_near_closed_still_squeezes():
-    """robosuite maps the closing action to the closing end of the gripper actuator's range. The ARX
-    L5's ends 0.06 m past the closed limit (``close_overshoot``), so its jaw blocked 2 mm from closed
-    squeezes with at least 2 N; with its model's own target (the closed limit) the servo gives 0.08 N,
-    and the bowl slipped out of it in every replay."""
-    e = load_embodiment("arx_l5")
+@pytest.mark.parametrize("name, gap, own_force", [("arx_l5", 2e-3, 0.1), ("viperx_300s", 6e-3, 2.0)])
+def test_a_jaw_blocked_near_closed_still_squeezes(name, gap, own_force):
+    """robosuite maps the closing action to the closing end of the gripper actuator's range, which
+    ``close_overshoot`` puts past the closed limit, so a jaw a bowl's rim blocks ``gap`` metres from
+    closed squeezes with at least 2 N. With their models' own target (the closed limit) the ARX L5's
+    servo gave 0.08 N there and the ViperX's 1.8 N, and the bowl slid out as it rose in every replay."""
+    e = load_embodiment(name)
     gripper = mujoco.MjModel.from_xml_string(robosuite_parts(e).gripper_xml)
     data = mujoco.MjData(gripper)
     (act,) = range(gripper.nu)
@@ -85,10 +87,43 @@ def test_the_arx_jaw_blocked_near_closed_still_squeezes():
     closed = gripper.jnt_range[joint, 0]  # the range's upper end opens (open_ctrl: upper)
     assert e.config.gripper.open_ctrl == "upper"
     assert gripper.actuator_ctrlrange[act, 0] == pytest.approx(closed - e.config.gripper.close_overshoot, abs=1e-9)
-    data.qpos[gripper.jnt_qposadr[joint]] = closed + SQUEEZE_GAP
+    data.qpos[gripper.jnt_qposadr[joint]] = closed + gap
     forces = []
     for target in (gripper.actuator_ctrlrange[act, 0], closed):
         data.ctrl[act] = target
         mujoco.mj_forward(gripper, data)
         forces.append(abs(float(data.actuator_force[act])))
-    assert forces[0] >= 2.0 and forces[1] < 0.1, forces
+    assert forces[0] >= 2.0 and forces[1] < own_force, forces
+
+
+def _pad_gap(parts, qpos: dict[str, float] | None = None) -> float:
+    """Least distance (m) between the two fingers' collision boxes, the jaw open or at ``qpos``."""
+    model = mujoco.MjModel.from_xml_string(parts.gripper_xml)
+    data = mujoco.MjData(model)
+    data.qpos[:] = parts.gripper_init_qpos
+    for joint, value in (qpos or {}).items():
+        data.qpos[model.joint(joint).qposadr[0]] = value
+    mujoco.mj_kinematics(model, data)
+    tcp = data.body("eef")
+    side = {g: float((data.geom_xpos[g] - tcp.xpos) @ tcp.xmat.reshape(3, 3)[:, 1]) for g in range(model.ngeom)
+            if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX and (model.geom_contype[g] or model.geom_conaffinity[g])}
+    fromto = np.zeros(6)
+    return min(mujoco.mj_geomDistance(model, data, a, b, 0.5, fromto)
+               for a in side if side[a] > 1e-3 for b in side if side[b] < -1e-3)
+
+
+@pytest.mark.parametrize("name", [n for n in target_embodiment_names() if load_embodiment(n).config.gripper.pad_thickness])
+def test_grip_pads_narrow_the_jaw_by_twice_their_thickness(name):
+    """``pad_thickness`` grows each finger's pads towards the jaw's centre plane. The ViperX's bare
+    fingers stop 15 mm apart at their closed limit, so a bowl's rim passed between them; padded, 1 mm."""
+    e = load_embodiment(name)
+    bare = RigidEmbodiment(replace(e.config, gripper=replace(e.config.gripper, pad_thickness=0.0)), load_gripper_params(robot_configs_dir()))
+    padded, unpadded = robosuite_parts(e), robosuite_parts(bare)
+    assert np.allclose(padded.gripper_init_qpos, unpadded.gripper_init_qpos, atol=1e-6)  # the jaw opens as far
+    t = e.config.gripper.pad_thickness
+    assert _pad_gap(unpadded) - _pad_gap(padded) == pytest.approx(2 * t, abs=1e-4)
+    if name == "viperx_300s":
+        closed = {"left_finger": 0.021, "right_finger": -0.021}
+        assert _pad_gap(unpadded, closed) == pytest.approx(0.015, abs=5e-4)
+        assert _pad_gap(padded, closed) == pytest.approx(0.001, abs=5e-4)
+
