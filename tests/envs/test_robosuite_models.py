@@ -78,7 +78,8 @@ def test_a_jaw_blocked_near_closed_still_squeezes(name, gap, own_force):
     """robosuite maps the closing action to the closing end of the gripper actuator's range, which
     ``close_overshoot`` puts past the closed limit, so a jaw a bowl's rim blocks ``gap`` metres from
     closed squeezes with at least 2 N. With their models' own target (the closed limit) the ARX L5's
-    servo gave 0.08 N there and the ViperX's 1.8 N, and the bowl slid out as it rose in every replay."""
+    servo gave 0.08 N there and the ViperX's 1.8 N, and the bowl slid out as it rose (ARX
+    `cross_spatial_0` 0/10, the padded ViperX 1/10)."""
     e = load_embodiment(name)
     gripper = mujoco.MjModel.from_xml_string(robosuite_parts(e).gripper_xml)
     data = mujoco.MjData(gripper)
