@@ -7,7 +7,7 @@ The expert reads object poses and sizes from the simulation and follows waypoint
 controller): the expert moves a goal pose along the waypoints and sends, each step, the delta
 from the measured TCP to it (at most 5 cm ahead, LIBERO's full-scale action); a
 top-down rim grasp for bowls, a top-down grasp across the thinner side for bottles, cans and the
-book, a closed-gripper push in two axis-aligned legs for the plate.
+book, an open-gripper push in two axis-aligned legs for the plate.
 An episode counts as LIBERO counts it, successful once the goal first holds, and goes on for
 ``POST_SUCCESS_STEPS`` after that (so that a replay which lags the demo still gets the last push).
 Only successful episodes are kept. Episode k
@@ -49,6 +49,7 @@ PUSH_TILT = 0.6  # rad
 
 GOAL_LEAD = 0.05  # metres: the furthest the expert's goal runs ahead of the TCP (one unit of LIBERO's action)
 SAMPLED_SCENE_SEED = 100_000  # sampled scene k: reset seed SAMPLED_SCENE_SEED + k, far from the trials' seeds (SCENE_SEED + j)
+TURNED_THINNER = 0.005  # m, how much thinner a turned footprint must be for a grasp to turn with it
 POST_SUCCESS_STEPS = 10  # steps the plan goes on after the first success (a push stops at the region's edge otherwise)
 
 
@@ -93,16 +94,28 @@ def tcp_rotation(yaw: float, tilt: float = 0.0) -> np.ndarray:
     return np.stack([np.cross(y, z), y, z], 1)
 
 
-def body_bounds(model: mujoco.MjModel, data: mujoco.MjData, root_body: str) -> tuple[np.ndarray, np.ndarray]:
-    """World axis-aligned bounds (lo, hi) of the collision geoms in ``root_body``'s subtree (metres)."""
+def body_corners(model: mujoco.MjModel, data: mujoco.MjData, root_body: str) -> np.ndarray:
+    """World corners (N, 3), metres, of the local bounding boxes of the collision geoms in
+    ``root_body``'s subtree."""
     bodies = subtree_bodies(model, model.body(root_body).id)
     corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
     points = [(corners * model.geom_aabb[g, 3:] + model.geom_aabb[g, :3]) @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
               for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and model.geom_contype[g] | model.geom_conaffinity[g]]
     if not points:
         raise ValueError(f"body {root_body!r} has no collision geometry")
-    points = np.concatenate(points)
-    return points.min(0), points.max(0)
+    return np.concatenate(points)
+
+
+def thin_side_yaw(points: np.ndarray) -> float:
+    """Yaw (rad) of a top-down grasp that closes across the thinnest side of the points' footprint
+    (world xy, sampled every degree; yaw 0 closes along world y). Where no direction is
+    ``TURNED_THINNER`` thinner than the thinner world axis (round or axis-aligned objects), the
+    world axis: a book standing turned 45 deg is 29 mm thick but 93 mm across either axis."""
+    angles = np.radians(np.arange(180))
+    widths = np.ptp(points[:, :2] @ np.stack([np.cos(angles), np.sin(angles)]), axis=0)
+    if widths.min() < min(widths[0], widths[90]) - TURNED_THINNER:
+        return float(angles[widths.argmin()] - np.pi / 2)
+    return 0.0 if widths[90] <= widths[0] else np.pi / 2
 
 
 class ScriptedExpert:
@@ -117,10 +130,15 @@ class ScriptedExpert:
         self.env.close()
 
     # ---- scene queries -------------------------------------------------------------------------
-    def _bounds(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+    def _corners(self, name: str) -> np.ndarray:
         scene = self.env.scene
         obj = scene.objects_dict.get(name) or scene.fixtures_dict.get(name)
-        return body_bounds(self.env.sim.model._model, self.env.sim.data._data, obj.root_body)
+        return body_corners(self.env.sim.model._model, self.env.sim.data._data, obj.root_body)
+
+    def _bounds(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World axis-aligned bounds (lo, hi) of an object's or fixture's collision geoms (metres)."""
+        corners = self._corners(name)
+        return corners.min(0), corners.max(0)
 
     def _site(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         scene = self.env.scene
@@ -181,10 +199,11 @@ class ScriptedExpert:
         """Grasp across the thinner side at the bounds' centre (with ``offset``, m, in the region: at
         the body's origin, whose bounds a handle may widen), ``depth`` below the top (default 3.5 cm,
         at most 40% of the height), carry ``clearance`` above the release."""
-        lo, hi = self._bounds(obj)
+        corners = self._corners(obj)
+        lo, hi = corners.min(0), corners.max(0)
         centre = 0.5 * (lo + hi) if offset is None else self._origin(obj)
         size = hi - lo
-        yaw = 0.0 if size[1] <= size[0] else np.pi / 2  # close across the thinner side
+        yaw = thin_side_yaw(corners)
         grasp = np.array([centre[0], centre[1], hi[2] - (min(0.035, 0.4 * size[2]) if depth is None else depth)])
         site, half = self._site(region)
         height = grasp[2] - lo[2]
@@ -210,9 +229,12 @@ class ScriptedExpert:
         return self.env.sim.data._data.xpos[self.env.sim.model._model.body(scene.objects_dict[name].root_body).id].copy()
 
     def _push_onto(self, plate: str, region: str) -> list:
-        """Push the plate with the closed jaw in two axis-aligned legs (y, then x), each planned from
+        """Push the plate with the open jaw in two axis-aligned legs (y, then x), each planned from
         the plate's pose when it starts; the approach is tilted so that the hand leans over the plate
-        (behind a plate there is often no room for the hand: a cabinet)."""
+        (behind a plate there is often no room for the hand: a cabinet). The open fingers meet the
+        rim at two points, which keep a plate that drifts sideways in front of the hand; a closed jaw
+        pushes with one face, as wide as the closed fingers (31 mm on the Panda, 16 mm on the xArm7,
+        whose plate slid off its edge)."""
         target, _ = self._site(region)
         return [lambda: self._push_leg(plate, target, axis=1), lambda: self._push_leg(plate, target, axis=0)]
 
@@ -224,17 +246,17 @@ class ScriptedExpert:
             return []
         d = np.zeros(2)
         d[axis] = np.sign(distance)
-        yaw = float(np.arctan2(d[1], d[0]))  # fingers across the motion: the closed jaw is a paddle
+        yaw = float(np.arctan2(d[1], d[0]))  # fingers across the motion, spread apart
         yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2  # the jaw is symmetric: the turn nearest the start
         tilt = -PUSH_TILT if np.cos(yaw) * d[0] + np.sin(yaw) * d[1] > 0 else PUSH_TILT  # lean the hand towards +d
         z = lo[2] + 0.0125 * np.cos(PUSH_TILT) + 0.002  # fingertips 2 mm above the table
         start = np.array([*(centre[:2] - d * (radius + 0.012)), z])
         end = start + np.array([*(d * (abs(distance) + 0.006)), 0.0])
         return [
-            Waypoint(start + [0, 0, 0.08], yaw, CLOSE, tilt=tilt, tol=0.02),
-            Waypoint(start, yaw, CLOSE, tilt=tilt, tol=0.01, speed=0.004),
-            Waypoint(end, yaw, CLOSE, tilt=tilt, tol=0.015, speed=0.004, timeout=160),
-            Waypoint(end + [0, 0, 0.08], yaw, CLOSE, tilt=tilt, tol=0.03),
+            Waypoint(start + [0, 0, 0.08], yaw, OPEN, tilt=tilt, tol=0.02),
+            Waypoint(start, yaw, OPEN, tilt=tilt, tol=0.01, speed=0.004),
+            Waypoint(end, yaw, OPEN, tilt=tilt, tol=0.015, speed=0.004, timeout=160),
+            Waypoint(end + [0, 0, 0.08], yaw, OPEN, tilt=tilt, tol=0.03),
         ]
 
     # ---- execution -------------------------------------------------------------------------------

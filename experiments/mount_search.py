@@ -3,7 +3,7 @@ by a grid search instead of by hand.
 
 A mount is the arm's base pose relative to where LIBERO mounts the Panda's base, (x, y, z) metres
 and (roll, pitch, yaw) radians as ``simulation.mount`` has them. The grid searches an offset towards
-the table (x), a riser (z) and for the continuum arm a forward-down tilt (pitch about y). For each
+the table (x; negative: back from it), a riser (z) and for the continuum arm a forward-down tilt (pitch about y). For each
 candidate, the arm's eef decoder starts at the Panda's initial TCP pose (multi-start IK) and then
 follows, warm-started, every ``--stride``-th TCP pose of the first ``--demos`` scripted
 demonstrations of each task (the Panda's recorded joints by FK, Panda base frame). Per task it
@@ -46,7 +46,7 @@ import torch
 
 CONFIGS = Path(__file__).resolve().parents[1] / "robot_configs"
 # a coarse grid, then the best coarse mount's neighbours at half the spacing
-X_GRID = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)  # metres towards the table (beyond ~0.25 m the base stands on the table top)
+X_GRID = (-0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5)  # metres towards the table (beyond ~0.25 m the base stands on the table top)
 Z_GRID = (0.0, 0.1, 0.2, 0.3)  # metres of riser
 PITCH_GRID = (1.6, 2.0, 2.4)  # rad, the continuum arm's forward-down tilt
 REFINE = (0.05, 0.05, 0.2)  # half spacings of x, z (m) and pitch (rad)
@@ -89,7 +89,7 @@ def candidates(continuum: bool, around: tuple | None = None) -> list[tuple[float
     dx, dz, dp = REFINE
     near = itertools.product((x0 - dx, x0, x0 + dx), (z0 - dz, z0, z0 + dz), (p0 - dp, p0, p0 + dp) if continuum else (0.0,))
     return [(round(x, 3), 0.0, round(z, 3), 0.0, round(p, 3), 0.0) for x, z, p in near
-            if x >= 0 and z >= 0 and (x, z, p) != (x0, z0, p0)]
+            if x >= X_GRID[0] and z >= 0 and (x, z, p) != (x0, z0, p0)]
 
 
 def mount_pose(x: float, y: float, z: float, roll: float, pitch: float, yaw: float):

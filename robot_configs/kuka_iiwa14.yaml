@@ -14,9 +14,9 @@ home: [0.0, 0.785398, 0.0, -1.5708, 0.0, 0.785398, 0.0]
 # orientation puts joint7 mid-range (unturned it sat 0.33 rad from its limit).
 flange: {body: link7, pos: [0, 0, 0.045], quat: [0, 0, 0, 1]}
 gripper: {type: shared}
-# LIBERO-Cross10 installation. ASSUMPTION (2026-12-17, experiments/mount_search.py): of the
-# searched mounts this one reaches no more than 77.8% of the scripted demos' TCP poses of its worst task
+# LIBERO-Cross10 installation. ASSUMPTION (2026-12-24, experiments/mount_search.py): of the
+# searched mounts this one reaches no more than 81.2% of the scripted demos' TCP poses of its worst task
 # within the joint limits; worst-task 5th-percentile limit margin 0.00 rad, slow-down
-# 1.00. A riser is not modelled as a body.
+# 2.08. A riser is not modelled as a body.
 simulation:
-  mount: {pos: [0.00, 0.0, 0.00]}
+  mount: {pos: [-0.050, 0.000, 0.000]}

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lerobot_skelwam.dataset_converters.scripted_expert import OPEN, ScriptedExpert, UnsupportedTask
+from lerobot_skelwam.dataset_converters.scripted_expert import CLOSE, OPEN, ScriptedExpert, UnsupportedTask, tcp_rotation, thin_side_yaw
 from lerobot_skelwam.envs.cross10_tasks import TRIALS_PER_TASK, all_tasks, select_tasks
 from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
 
@@ -44,6 +44,37 @@ def test_the_moka_pots_go_side_by_side_and_a_goal_without_a_strategy_is_declared
         scene.parsed_problem["goal_state"] = [["turnoff", "flat_stove_1"]]
         with pytest.raises(UnsupportedTask, match="cross_long_8: goal predicates"):
             expert.plan()
+    finally:
+        expert.close()
+
+
+def _box_corners(width: float, length: float, turn: float) -> np.ndarray:
+    """Corners (8, 3) of a width x length x 0.1 m box turned by ``turn`` (rad) about world z."""
+    c, s = np.cos(turn), np.sin(turn)
+    local = np.array([[x, y, z] for x in (-width / 2, width / 2) for y in (-length / 2, length / 2) for z in (0.0, 0.1)])
+    return local @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T
+
+
+def test_a_grasp_closes_across_the_thinnest_side_of_the_footprint():
+    """A 29 x 114 mm footprint turned 50 deg is grasped across its 29 mm; one turned 2 deg (4 mm
+    thinner than its world bounds) and an axis-aligned one keep the world-axis grasp."""
+    yaw = thin_side_yaw(_box_corners(0.029, 0.114, np.radians(50)))
+    across = np.ptp(_box_corners(0.029, 0.114, np.radians(50))[:, :2] @ tcp_rotation(yaw)[:2, 1])
+    assert abs(np.degrees(yaw) + 40) <= 1 and across < 0.0295
+    assert thin_side_yaw(_box_corners(0.030, 0.114, np.radians(2))) == np.pi / 2  # closes across world x
+    assert thin_side_yaw(_box_corners(0.053, 0.036, 0.0)) == 0.0  # thinner along world y
+
+
+def test_a_turned_book_is_grasped_across_its_thickness():
+    """LIBERO-10's book stands turned 40 deg in trial 0: 29 mm thick but 93 mm across its thinner
+    world axis, wider than the ViperX's open jaw (73 mm); the fingers close across its thickness."""
+    expert = ScriptedExpert(select_tasks("cross_long_5")[0])
+    try:
+        expert.env.reset(options={"trial": 0})
+        grasp = next(w for w in expert.plan() if w.grip == CLOSE)
+        corners = expert._corners("black_book_1")
+        across = np.ptp(corners[:, :2] @ tcp_rotation(grasp.yaw)[:2, 1])  # along the fingers' travel
+        assert min(np.ptp(corners[:, 0]), np.ptp(corners[:, 1])) > 0.08 and across < 0.032, f"{1e3 * across:.0f} mm"
     finally:
         expert.close()
 
