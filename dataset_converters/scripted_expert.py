@@ -110,7 +110,7 @@ def thin_side_yaw(points: np.ndarray) -> float:
     """Yaw (rad) of a top-down grasp that closes across the thinnest side of the points' footprint
     (world xy, sampled every degree; yaw 0 closes along world y). Where no direction is
     ``TURNED_THINNER`` thinner than the thinner world axis (round or axis-aligned objects), the
-    world axis: a book standing turned 45 deg is 29 mm thick but 93 mm across either axis."""
+    world axis: LIBERO-10's book, turned 40 deg, is 29 mm thick but 93 mm across its thinner world axis."""
     angles = np.radians(np.arange(180))
     widths = np.ptp(points[:, :2] @ np.stack([np.cos(angles), np.sin(angles)]), axis=0)
     if widths.min() < min(widths[0], widths[90]) - TURNED_THINNER:
@@ -196,9 +196,10 @@ class ScriptedExpert:
 
     def _drop_into(self, obj: str, region: str, offset: np.ndarray | None = None, clearance: float = 0.08,
                    depth: float | None = None) -> list[Waypoint]:
-        """Grasp across the thinner side at the bounds' centre (with ``offset``, m, in the region: at
-        the body's origin, whose bounds a handle may widen), ``depth`` below the top (default 3.5 cm,
-        at most 40% of the height), carry ``clearance`` above the release."""
+        """Grasp across the footprint's thinnest side (``thin_side_yaw``) at the bounds' centre (with
+        ``offset``, m, in the region: at the body's origin, whose bounds a handle may widen),
+        ``depth`` below the top (default 3.5 cm, at most 40% of the height), carry ``clearance``
+        above the release."""
         corners = self._corners(obj)
         lo, hi = corners.min(0), corners.max(0)
         centre = 0.5 * (lo + hi) if offset is None else self._origin(obj)

@@ -3,10 +3,11 @@ by a grid search instead of by hand.
 
 A mount is the arm's base pose relative to where LIBERO mounts the Panda's base, (x, y, z) metres
 and (roll, pitch, yaw) radians as ``simulation.mount`` has them. The grid searches an offset towards
-the table (x; negative: back from it), a riser (z) and for the continuum arm a forward-down tilt (pitch about y). For each
-candidate, the arm's eef decoder starts at the Panda's initial TCP pose (multi-start IK) and then
-follows, warm-started, every ``--stride``-th TCP pose of the first ``--demos`` scripted
-demonstrations of each task (the Panda's recorded joints by FK, Panda base frame). Per task it
+the table (x; negative: back from it), a riser (z) and for the continuum arm a forward-down tilt
+(pitch about y). For each candidate, the arm's eef decoder starts at the Panda's initial TCP pose
+(multi-start IK) and then follows, warm-started, every ``--stride``-th TCP pose of the first
+``--demos`` scripted demonstrations of each task (the Panda's recorded joints by FK, Panda base
+frame). Per task it
 scores the share of poses reached (1 mm, 0.5 deg, with the arm's body clear of the table: the
 interior centerline samples p_1..p_3 ``BODY_CLEARANCE`` above the Panda's base plane, which the
 table top lies 12 mm below and the floor scenes' floor at), the joint-limit margin (5th percentile
