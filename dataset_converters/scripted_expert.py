@@ -110,7 +110,8 @@ def thin_side_yaw(points: np.ndarray) -> float:
     """Yaw (rad) of a top-down grasp that closes across the thinnest side of the points' footprint
     (world xy, sampled every degree; yaw 0 closes along world y). Where no direction is
     ``TURNED_THINNER`` thinner than the thinner world axis (round or axis-aligned objects), the
-    world axis: LIBERO-10's book, turned 40 deg, is 29 mm thick but 93 mm across its thinner world axis."""
+    world axis. LIBERO-10's book, turned 40 deg, is 29 mm thick but 93 mm across its thinner world
+    axis."""
     angles = np.radians(np.arange(180))
     widths = np.ptp(points[:, :2] @ np.stack([np.cos(angles), np.sin(angles)]), axis=0)
     if widths.min() < min(widths[0], widths[90]) - TURNED_THINNER:

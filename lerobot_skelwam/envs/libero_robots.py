@@ -182,9 +182,9 @@ def _robot_class(key: str, placement: str, embodiment: Embodiment, parts: Robosu
     init_qpos = embodiment.kinematic_joint_positions(initial_configuration(embodiment.name)).numpy()
     offsets = _shifted(_panda_offsets(), mount.pos)
     rotated = np.abs(mount.quat - [1, 0, 0, 0]).max() > 1e-9
-    # an arm installed where the Panda is stands on the Panda's pedestal; shifted towards the table or
-    # raised, the pedestal would reach through the table into the scene (the stove's knob touched it at
-    # 0.25 m), so it keeps the pedestal's offsets and looks but not its collision geometry
+    # an arm installed where the Panda is stands on the Panda's pedestal; moved off that spot (towards
+    # the table, back from it or raised) the pedestal could reach into the scene (the stove's knob
+    # touched it at 0.25 m), so it keeps the pedestal's offsets and looks but not its collision geometry
     pedestal = (RETHINK_MOUNT if np.abs(mount.pos).max() < 1e-9 else _visual_pedestal()) if placement == "Mounted" else None
 
     def __init__(self, idn=0):
