@@ -5,7 +5,8 @@ protocol's projected wall time on one 16-core machine and on one 8-GPU node.
         [--episodes 4] [--episode-length 0] [--device cpu] [--memory-only]
 
 1. Where a worker's memory goes: the resident set after each stage of building one env, in a fresh
-   process (imports, the embodiments, the start IK, LIBERO's env, its resets, a step).
+   process (imports, the embodiments, the start IK, LIBERO's env, its resets, a step), and how much of
+   it is private and how much shared libraries' file pages (mapped once for all workers of a machine).
 2. A unit's cost on one core, two ways: a ``lerobot-eval`` process a unit (the threaded runner), and
    one worker that keeps its policy (``cross10_ray.UnitEvaluator``, what a Ray worker runs). From a
    1-episode and an ``--episodes`` unit the per-unit overhead (process start-up and policy load, or
@@ -39,23 +40,26 @@ TRIVIAL_POLICY = ["--policy.type=act", "--policy.push_to_hub=false", "--policy.p
 PROTOCOL_UNITS, PROTOCOL_TRIALS = 100, 10  # the paper's 1,000 episodes per method: 10 targets x 10 tasks, 10 trials a cell
 
 
-def _rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+def _resident_mb() -> tuple[float, float, float]:
+    """This process's resident set (MB): all of it, its private (anonymous) pages, and its file pages
+    (shared libraries' code and data, which every worker on a machine maps from the same files)."""
+    with open("/proc/self/status") as f:
+        kb = {k: int(v.split()[0]) for k, v in (line.split(":", 1) for line in f) if k in ("VmRSS", "RssAnon", "RssFile")}
+    return kb["VmRSS"] / 1024, kb["RssAnon"] / 1024, kb["RssFile"] / 1024
 
 
-def memory_stages(robot: str, task: str, action_type: str, size: int) -> list[tuple[str, float]]:
-    """Resident set (MB) after each stage of building and running one env in this process."""
-    stages = [("python", _rss_mb())]
+def memory_stages(robot: str, task: str, action_type: str, size: int) -> list[tuple[str, tuple[float, float, float]]]:
+    """``_resident_mb()`` after each stage of building and running one env in this process."""
+    stages = [("python", _resident_mb())]
     import torch  # noqa: F401
 
-    stages.append(("import torch", _rss_mb()))
+    stages.append(("import torch", _resident_mb()))
     import lerobot.scripts.lerobot_eval  # noqa: F401
 
     import lerobot_skelwam
 
     lerobot_skelwam.register()
-    stages.append(("import lerobot-eval and lerobot_skelwam", _rss_mb()))
+    stages.append(("import lerobot-eval and lerobot_skelwam", _resident_mb()))
     from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT, load_embodiment
     from lerobot_skelwam.envs.cross10_tasks import select_tasks
     from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
@@ -63,19 +67,19 @@ def memory_stages(robot: str, task: str, action_type: str, size: int) -> list[tu
 
     load_embodiment(SOURCE_EMBODIMENT)
     load_embodiment(robot)
-    stages.append((f"embodiments ({SOURCE_EMBODIMENT}, {robot})", _rss_mb()))
+    stages.append((f"embodiments ({SOURCE_EMBODIMENT}, {robot})", _resident_mb()))
     if robot != SOURCE_EMBODIMENT:
         initial_configuration(robot)
-        stages.append(("start configuration (IK)", _rss_mb()))
+        stages.append(("start configuration (IK)", _resident_mb()))
     env = LiberoCross10Env(robot, select_tasks(task)[0], action_type=action_type, observation_height=size, observation_width=size)
     env._ensure_env()
-    stages.append(("LIBERO env built", _rss_mb()))
+    stages.append(("LIBERO env built", _resident_mb()))
     env.reset(seed=1000)
-    stages.append(("first reset (scene, fixtures, views)", _rss_mb()))
+    stages.append(("first reset (scene, fixtures, views)", _resident_mb()))
     env.reset(seed=1001)
-    stages.append(("second reset", _rss_mb()))
+    stages.append(("second reset", _resident_mb()))
     env.step(env.action_space.sample() * 0)
-    stages.append(("a step", _rss_mb()))
+    stages.append(("a step", _resident_mb()))
     env.close()
     return stages
 
@@ -139,9 +143,10 @@ def main() -> None:
     action_type = "skeleton" if config["type"] == "skelwam" else "eef"
     if args.memory_only:
         print(f"memory of one eval worker, stage by stage ({args.robot}, {args.task}, {action_type}, {args.size} px):")
+        print(f"  {'stage':45s} {'resident MB':>18s} {'private':>8s} {'file pages':>10s}")
         before = 0.0
-        for stage, mb in memory_stages(args.robot, args.task, action_type, args.size):
-            print(f"  {stage:45s} {mb:7.0f} MB  (+{mb - before:.0f})", flush=True)
+        for stage, (mb, private, files) in memory_stages(args.robot, args.task, action_type, args.size):
+            print(f"  {stage:45s} {mb:7.0f} MB (+{mb - before:4.0f}) {private:8.0f} {files:10.0f}", flush=True)
             before = mb
         return
     subprocess.run([sys.executable, __file__, "--memory-only", *sys.argv[1:]], check=True)  # a process of its own

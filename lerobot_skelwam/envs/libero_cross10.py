@@ -270,8 +270,8 @@ class LiberoCross10Env(gym.Env):
     def _reset_sim(self) -> None:
         """LIBERO's reset, which builds the robot's controller anew (on a target arm one that cancels
         the arm's own joint damping and friction: ``compensate_joint_dynamics``). A hard reset compiles
-        a new scene; the old scene's renderer (which holds its model and the render copy) goes first,
-        so that a process never holds two scenes' models."""
+        a new scene; the old scene's renderer (which holds its model) goes first, so that a process
+        never holds two scenes' models."""
         if self.hard_reset:
             self._close_views()
         use_libero_assets(get_render_profile(self.render_profile).max_texture_size)  # the scene is built anew from them
@@ -296,7 +296,7 @@ class LiberoCross10Env(gym.Env):
     def _ensure_views(self) -> SceneViews:
         """The renderer of the current scene (a hard reset compiles a new model)."""
         model = self.sim.model._model
-        if self._views is None or self._views.source_model is not model:
+        if self._views is None or self._views.model is not model:
             self._close_views()
             root = f"{_PREFIX}base" if self.robot == SOURCE_EMBODIMENT else f"{_PREFIX}{ROOT_BODY}"
             self._views = SceneViews(model, root, AGENT_VIEW, WRIST_VIEW, self.observation_height, self.observation_width,

@@ -2,8 +2,9 @@
 of a compiled model's visual-only meshes, written back into that model's mesh arrays.
 
 Software GL (OSMesa / llvmpipe) pays per triangle, so a LIBERO scene (~280k visible triangles) costs
-about the same at 64 px as at 224 px. Only meshes that no colliding geom uses are touched, and only
-in the model handed in: pass a copy (``copy.copy(model)``) to keep the simulated one as it was.
+about the same at 64 px as at 224 px. Only meshes that no colliding geom uses are touched (nothing
+physical reads them once the model is compiled), in the model handed in, so a simulated model can be
+simplified for drawing in place. Simplifying a model again changes nothing.
 Vertices stay in the mesh frame (metres); normals are recomputed per face corner with a crease angle,
 texture seams are kept as borders.
 """
@@ -26,6 +27,7 @@ _WELD_DECIMALS = 7  # vertices closer than 1e-7 (mesh units) are one vertex befo
 
 
 _SIMPLIFIED: dict[tuple[bytes, int], tuple] = {}  # mesh content digest, budget -> simplify_mesh's result
+_WRITTEN: set[tuple[bytes, int]] = set()  # content digests (and budgets) of meshes as simplify_visual_meshes left them
 _ARRAYS = ("P", "faces", "normals", "normal_faces", "uv", "uv_faces")  # simplify_mesh's result, by name
 _FORMAT = 1  # of the files in simplified_meshes/: raise it when simplify_mesh's result changes
 
@@ -125,6 +127,20 @@ def _corner_normals(P: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return _dedupe(normals, F.shape)
 
 
+def _mesh_parts(model: mujoco.MjModel, i: int) -> list[np.ndarray]:
+    """Mesh ``i``'s vertices and faces, and its texture coordinates and their faces when it has them."""
+    fa, nf, va = model.mesh_faceadr[i], int(model.mesh_facenum[i]), model.mesh_vertadr[i]
+    parts = [model.mesh_vert[va : va + model.mesh_vertnum[i]], model.mesh_face[fa : fa + nf]]
+    ta, nt = model.mesh_texcoordadr[i], int(model.mesh_texcoordnum[i])
+    if ta >= 0 and nt > 0:
+        parts += [model.mesh_texcoord[ta : ta + nt], model.mesh_facetexcoord[fa : fa + nf]]
+    return parts
+
+
+def _digest(parts: list[np.ndarray]) -> bytes:
+    return hashlib.blake2b(b"".join(a.tobytes() for a in parts)).digest()
+
+
 def visual_only_meshes(model: mujoco.MjModel) -> np.ndarray:
     """Indices of meshes drawn only by geoms that collide with nothing (contype = conaffinity = 0)."""
     is_mesh = model.geom_type == mujoco.mjtGeom.mjGEOM_MESH
@@ -136,30 +152,28 @@ def visual_only_meshes(model: mujoco.MjModel) -> np.ndarray:
 def simplify_visual_meshes(model: mujoco.MjModel, max_triangles: int) -> int:
     """Simplify, in place, every visual-only mesh of ``model`` with more than ``max_triangles`` faces
     (to that many, or as close as the mesh's borders and texture seams allow).
-    A mesh whose simplified arrays would not fit its slots in the model is left as it is. Results are
-    cached per mesh content, in the process (a rebuilt scene, LIBERO's hard reset, pays nothing) and on
-    disk (the project's cache folder: a new process loads them, about 2 s saved on a LIBERO scene's first
-    render). Returns the number of triangles removed."""
+    A mesh whose simplified arrays would not fit its slots in the model is left as it is, and so is a
+    mesh this function already simplified to that budget. Results are cached per mesh content, in the
+    process (a rebuilt scene, LIBERO's hard reset, pays nothing) and on disk (the project's cache
+    folder: a new process loads them, about 2 s saved on a LIBERO scene's first render). Returns the
+    number of triangles removed."""
     removed = 0
     for i in visual_only_meshes(model):
         nf = int(model.mesh_facenum[i])
         if nf <= max_triangles:
             continue
-        fa, va, na = model.mesh_faceadr[i], model.mesh_vertadr[i], model.mesh_normaladr[i]
-        ta, nt = model.mesh_texcoordadr[i], int(model.mesh_texcoordnum[i])
-        verts = model.mesh_vert[va : va + model.mesh_vertnum[i]]
-        faces = model.mesh_face[fa : fa + nf]
-        textured = ta >= 0 and nt > 0
-        uv = model.mesh_texcoord[ta : ta + nt] if textured else None
-        uv_faces = model.mesh_facetexcoord[fa : fa + nf] if textured else None
-        parts = [verts, faces] + ([uv, uv_faces] if textured else [])
-        digest = hashlib.blake2b(b"".join(a.tobytes() for a in parts)).digest()
+        parts = _mesh_parts(model, i)
+        digest = _digest(parts)
+        if (digest, max_triangles) in _WRITTEN:
+            continue
         P, Fs, N, NF, UV, UVF = _cached_simplification(digest, max_triangles, parts)
+        textured = len(parts) == 4
         fits = len(P) <= model.mesh_vertnum[i] and len(N) <= model.mesh_normalnum[i] and len(Fs) < nf
         if textured:
-            fits = fits and len(UV) <= nt
+            fits = fits and len(UV) <= model.mesh_texcoordnum[i]
         if not fits:
             continue
+        fa, va, na, ta = model.mesh_faceadr[i], model.mesh_vertadr[i], model.mesh_normaladr[i], model.mesh_texcoordadr[i]
         k = len(Fs)
         model.mesh_vert[va : va + len(P)], model.mesh_vertnum[i] = P, len(P)
         model.mesh_face[fa : fa + k], model.mesh_facenum[i] = Fs, k
@@ -168,5 +182,6 @@ def simplify_visual_meshes(model: mujoco.MjModel, max_triangles: int) -> int:
         if textured:
             model.mesh_texcoord[ta : ta + len(UV)], model.mesh_texcoordnum[i] = UV, len(UV)
             model.mesh_facetexcoord[fa : fa + k] = UVF
+        _WRITTEN.add((_digest(_mesh_parts(model, i)), max_triangles))
         removed += nf - k
     return removed

@@ -17,7 +17,6 @@ refuses to evaluate a policy trained on another one (``check_render_profile``).
 
 from __future__ import annotations
 
-import copy
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,19 +51,17 @@ class RenderProfile:
     max_mesh_triangles: int | None
     max_texture_size: int | None = None
 
-    def render_model(self, model: mujoco.MjModel) -> mujoco.MjModel:
-        """The model to render ``model``'s scene with: ``model`` itself when the profile changes
-        nothing, else a copy with the profile's samples and meshes (the simulated model stays as it is)."""
-        if self.multisamples is None and self.max_mesh_triangles is None and self.max_texture_size is None:
-            return model
-        render = copy.copy(model)
+    def prepare(self, model: mujoco.MjModel) -> None:
+        """Make ``model`` draw as the profile draws, in place: its offscreen samples, its visual-only
+        meshes simplified, its textures shrunk. None of this is read by the physics (no colliding
+        mesh, no mass, no joint), so a simulated model is rendered itself rather than from a copy
+        (a LIBERO scene's compiled model is about 120 MB). Preparing a model twice changes nothing."""
         if self.multisamples is not None:
-            render.vis.quality.offsamples = self.multisamples
+            model.vis.quality.offsamples = self.multisamples
         if self.max_mesh_triangles is not None:
-            simplify_visual_meshes(render, self.max_mesh_triangles)
+            simplify_visual_meshes(model, self.max_mesh_triangles)
         if self.max_texture_size is not None:
-            downsample_textures(render, self.max_texture_size)
-        return render
+            downsample_textures(model, self.max_texture_size)
 
     def configure(self, scene: mujoco.MjvScene) -> None:
         """Set the profile's render flags on ``scene`` (once, where the renderer is made)."""

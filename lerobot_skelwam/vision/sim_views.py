@@ -35,16 +35,16 @@ class SceneViews:
         option: visibility options of the native renders (robosuite hides geom group 0, collision).
         profile: the render profile's name (``fast``, ``libero``).
 
-    ``source_model`` is ``model``; ``model`` is the one rendered (a copy when the profile changes it).
-    Renders read poses from the ``data`` of ``source_model``.
+    The profile prepares ``model`` in place (``RenderProfile.prepare``: what is drawn, never what is
+    simulated), a model whose lights cast no shadow gets a one-texel shadow map, and renders read
+    poses from its ``data``.
     """
 
     def __init__(self, model: mujoco.MjModel, robot_root_body: str, external_camera: str, wrist_camera: str | None = None,
                  height: int = 224, width: int = 224, option: mujoco.MjvOption | None = None,
                  profile: str = DEFAULT_RENDER_PROFILE):
         self.profile = render_profile(profile)
-        self.source_model = model
-        model = self.profile.render_model(model)
+        self.profile.prepare(model)
         self.model, self.height, self.width = model, height, width
         self.external_camera, self.wrist_camera = external_camera, wrist_camera
         root = model.body_rootid[model.body(robot_root_body).id]
@@ -56,6 +56,10 @@ class SceneViews:
             self.option.sitegroup[:] = option.sitegroup
             self.option.flags[:] = option.flags
         self.option.geomgroup[HIDDEN_GROUP] = self.option.sitegroup[HIDDEN_GROUP] = 0
+        # no light casts a shadow: a one-texel shadow map, not MuJoCo's default 4096^2 (64 MB); 0 would drop the
+        # shadow buffers, after which robosuite's own renderer in the same process draws other images
+        if not model.light_castshadow.any():
+            model.vis.quality.shadowsize = 1
         self.renderer = mujoco.Renderer(model, height, width)
         self.profile.configure(self.renderer.scene)
 

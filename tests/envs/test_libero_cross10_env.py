@@ -241,12 +241,12 @@ def test_success_predicate_bowl_on_plate(ur5e_goal_8):
 
 def test_a_hard_reset_releases_the_old_scenes_renderer_before_it_compiles_the_new_scene(ur5e_goal_8, monkeypatch):
     """A hard reset (LIBERO's default) compiles a new scene; the renderer of the old one, which holds the
-    old model and its render copy, is closed first, so the two scenes' models are never held at once."""
+    old model, is closed first, so the two scenes' models are never held at once."""
     env = ur5e_goal_8
     env.reset()
     before = env.render()
     old_views, problem = env._views, env.scene
-    assert old_views is not None and old_views.source_model is env.sim.model._model
+    assert old_views is not None and old_views.model is env.sim.model._model
     held_at_compile = []
     load_model = type(problem)._load_model
 
@@ -258,7 +258,7 @@ def test_a_hard_reset_releases_the_old_scenes_renderer_before_it_compiles_the_ne
     env.reset(options={"trial": env.current_trial})  # the same trial, so the same scene again
     assert held_at_compile == [None]
     after = env.render()
-    assert env._views is not old_views and env._views.source_model is env.sim.model._model
+    assert env._views is not old_views and env._views.model is env.sim.model._model
     assert after.shape == before.shape
 
 

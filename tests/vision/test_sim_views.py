@@ -158,13 +158,17 @@ def test_drawn_skeleton_lands_within_a_pixel_of_mujocos_projection(ur5e):
 
 
 @pytest.mark.parametrize(("profile", "min_iou"), [("libero", 0.98), ("fast", 0.96)])
-def test_mask_matches_robosuites_segmentation_and_no_robot_pixel_survives(profile, min_iou, request):
-    """robosuite segments its full meshes: the same geometry under ``libero``, simplified silhouettes
-    (a pixel off along the edges) under ``fast``, whose own renders the mask must still clear."""
-    ur5e = request.getfixturevalue("ur5e" if profile == "libero" else "ur5e_fast")
+def test_mask_matches_robosuites_segmentation_and_no_robot_pixel_survives(profile, min_iou, ur5e, ur5e_fast):
+    """robosuite segments LIBERO's full meshes (the ``libero`` env, in the same paired trial's state): the
+    same geometry under ``libero``, simplified silhouettes (a pixel off along the edges) under ``fast``,
+    whose own renders the mask must still clear."""
+    full = ur5e
+    ur5e = full if profile == "libero" else ur5e_fast
+    for env in {full, ur5e}:
+        env.reset(options={"trial": 0})
     views, data = ur5e._ensure_views(), ur5e.sim.data._data
     mine = views.robot_mask(data, AGENT_VIEW)
-    theirs = _robosuite_robot_segmentation(ur5e, AGENT_VIEW)
+    theirs = _robosuite_robot_segmentation(full, AGENT_VIEW)
     iou = (mine & theirs).sum() / (mine | theirs).sum()
     assert mine.sum() > 1000 and iou >= min_iou, iou
 
@@ -223,27 +227,47 @@ def test_render_is_the_observed_external_view_and_follows_the_state(ur5e, monkey
     assert np.array_equal(ur5e.render(), after)
 
 
+def _collision_meshes(model: mujoco.MjModel) -> list[np.ndarray]:
+    """The vertices (mesh frame, m) of every mesh that is not visual-only."""
+    visual = set(visual_only_meshes(model).tolist())
+    return [model.mesh_vert[model.mesh_vertadr[i] : model.mesh_vertadr[i] + model.mesh_vertnum[i]]
+            for i in range(model.nmesh) if i not in visual]
+
+
 def test_fast_profile_renders_the_scene_within_grey_levels_of_libero_from_fewer_triangles(ur5e, ur5e_fast):
     """The default ``fast`` profile: the same state drawn from simplified meshes and smaller textures,
-    without reflections or MSAA, stays within a few grey levels of LIBERO's own rendering, while the
-    simulated model's meshes (physics, collision meshes) are left exactly as they were."""
+    without reflections or MSAA, stays within a few grey levels of LIBERO's own rendering. The profile
+    prepares the simulated model itself, no copy, once: only what is drawn changes, so the collision
+    meshes are LIBERO's and both models simulate the same state alike, bit for bit."""
     for env in (ur5e, ur5e_fast):  # the same paired trial's scene
         env.reset(options={"trial": 0})
     fast, libero = ur5e_fast.images(), ur5e.images()
     for key in fast:
         diff = np.abs(fast[key].astype(int) - libero[key].astype(int))
         assert diff.mean() < 5.0 and np.mean(diff.max(-1) > 60) < 0.03, (key, diff.mean())
-    rendered, simulated = ur5e_fast._ensure_views().model, ur5e_fast.sim.model._model
-    visual = visual_only_meshes(simulated)  # the drawn ones (collision meshes sit in the hidden group 0)
-    assert simulated.mesh_facenum[visual].sum() > 4 * rendered.mesh_facenum[visual].sum()
+    drawn, full = ur5e_fast.sim.model._model, ur5e.sim.model._model
+    assert ur5e_fast._ensure_views().model is drawn
+    visual = visual_only_meshes(full)  # the drawn ones (collision meshes sit in the hidden group 0)
+    assert full.mesh_facenum[visual].sum() > 4 * drawn.mesh_facenum[visual].sum()
     budget = RENDER_PROFILES["fast"].max_mesh_triangles
-    over = visual[simulated.mesh_facenum[visual] > budget]
+    over = visual[full.mesh_facenum[visual] > budget]
     # a few meshes stop short of the budget (their borders and seams are kept), none grows
-    assert np.median(rendered.mesh_facenum[over]) <= budget and (rendered.mesh_facenum <= simulated.mesh_facenum).all()
-    assert rendered.vis.quality.offsamples == 0 and simulated.vis.quality.offsamples > 0
-    colliding = np.setdiff1d(np.arange(simulated.nmesh), visual)
-    assert np.array_equal(rendered.mesh_facenum[colliding], simulated.mesh_facenum[colliding])
-    assert np.array_equal(simulated.mesh_facenum, ur5e.sim.model._model.mesh_facenum)  # the sim model is untouched
+    assert np.median(drawn.mesh_facenum[over]) <= budget and (drawn.mesh_facenum <= full.mesh_facenum).all()
+    assert drawn.vis.quality.offsamples == 0 and full.vis.quality.offsamples > 0
+    assert all(np.array_equal(a, b) for a, b in zip(_collision_meshes(drawn), _collision_meshes(full), strict=True))
+    faces = drawn.mesh_facenum.copy()  # some stopped above the budget: a second renderer of the model leaves them
+    RENDER_PROFILES["fast"].prepare(drawn)
+    assert np.array_equal(drawn.mesh_facenum, faces)
+    # the arm let go (no torque) from the same state in both models falls through the same contacts
+    state, runs = ur5e_fast.sim.data._data, []
+    for model in (full, drawn):
+        data = mujoco.MjData(model)
+        for field in ("qpos", "qvel", "act", "qacc_warmstart", "mocap_pos", "mocap_quat"):
+            getattr(data, field)[:] = getattr(state, field)
+        mujoco.mj_step(model, data, nstep=200)
+        runs.append(data)
+    assert np.abs(runs[0].qpos - state.qpos).max() > 0.3 and runs[0].ncon > 50
+    assert np.array_equal(runs[0].qpos, runs[1].qpos) and np.array_equal(runs[0].qvel, runs[1].qvel)
 
 
 def _textures(model: mujoco.MjModel) -> dict[str, np.ndarray]:
@@ -257,7 +281,7 @@ def test_fast_profile_builds_its_scene_from_shrunk_textures_that_draw_what_the_f
     textures identical, byte for byte, to the full ones shrunk after compiling (what the profile drew before)."""
     full, small = ur5e.sim.model._model, ur5e_fast.sim.model._model
     assert small.tex_data.nbytes < full.tex_data.nbytes / 8
-    assert np.array_equal(small.mesh_vert, full.mesh_vert) and np.array_equal(small.body_mass, full.body_mass)
+    assert np.array_equal(small.body_mass, full.body_mass)
     shrunk = copy.copy(full)
     downsample_textures(shrunk, RENDER_PROFILES["fast"].max_texture_size)
     drawn, expected = _textures(ur5e_fast._ensure_views().model), _textures(shrunk)
