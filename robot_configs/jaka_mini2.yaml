@@ -12,6 +12,7 @@ model:
     theta_offset: [0.0, 1.5707963267948966, -1.5707963267948966, 0.0, 0.0, 0.0]
   link_radius: 0.035      # metres, capsule radius of the drawn links
 arm_joints: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]
+# limits: JAKA's jaka_minicobo.urdf (jaka_description); libjaka 0.1.14 gives pi rad/s and +-2pi/3 for joint 3 (docs/ceilings.md)
 position_limits: [[-6.28, 6.28], [-2.09, 2.09], [-2.27, 2.27], [-6.28, 6.28], [-2.09, 2.09], [-6.28, 6.28]]
 velocity_limits: [1.57, 1.57, 1.57, 1.57, 1.57, 1.57]
 home: [3.1416, 0.4, 1.2, 0.0, 1.5708, 0.0]   # TCP in front of the base (+x), pointing down
