@@ -162,20 +162,19 @@ def test_mask_matches_robosuites_segmentation_and_no_robot_pixel_survives(profil
     """robosuite segments LIBERO's full meshes (the ``libero`` env, in the same paired trial's state): the
     same geometry under ``libero``, simplified silhouettes (a pixel off along the edges) under ``fast``,
     whose own renders the mask must still clear."""
-    full = ur5e
-    ur5e = full if profile == "libero" else ur5e_fast
-    for env in {full, ur5e}:
-        env.reset(options={"trial": 0})
-    views, data = ur5e._ensure_views(), ur5e.sim.data._data
+    env = ur5e if profile == "libero" else ur5e_fast
+    for e in {ur5e, env}:
+        e.reset(options={"trial": 0})
+    views, data = env._ensure_views(), env.sim.data._data
     mine = views.robot_mask(data, AGENT_VIEW)
-    theirs = _robosuite_robot_segmentation(full, AGENT_VIEW)
+    theirs = _robosuite_robot_segmentation(ur5e, AGENT_VIEW)
     iou = (mine & theirs).sum() / (mine | theirs).sum()
     assert mine.sum() > 1000 and iou >= min_iou, iou
 
-    images = ur5e.images()
+    images = env.images()
     hidden = views.render(data, AGENT_VIEW, hide_robot=True).astype(int)
     dilated = cv2.dilate(mine.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
-    skeleton = np.abs(draw_centerline(np.zeros((224, 224, 3), np.uint8), *views.external_pinhole(data).project(ur5e.centerline_world()))).sum(-1) > 0
+    skeleton = np.abs(draw_centerline(np.zeros((224, 224, 3), np.uint8), *views.external_pinhole(data).project(env.centerline_world()))).sum(-1) > 0
     off_skeleton = dilated & ~cv2.dilate(skeleton.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     canonical, native = images["external"].astype(int), images["image"].astype(int)
     assert np.abs(canonical - hidden)[off_skeleton].max() == 0
