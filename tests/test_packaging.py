@@ -17,13 +17,14 @@ def test_distribution_name_is_one_lerobot_discovers():
     assert dist.metadata["Name"] == "lerobot_policy_skelwam"  # imported by LeRobot as a module of this name
 
 
-@pytest.mark.parametrize("cli", ["lerobot-train", "lerobot-eval", "lerobot-record"])
-def test_lerobot_clis_start_with_the_plugin_imported(cli):
-    out = subprocess.run([str(BIN / cli), "--help"], capture_output=True, text=True, timeout=300)
+def test_lerobot_eval_starts_with_the_plugin_imported():
+    """lerobot-eval is the one CLI that configures logging before it discovers plugins, so it names the
+    plugin it imported. (lerobot-train, lerobot-eval, lerobot-record and lerobot-rollout run with the
+    plugin's types in test_pipeline.py and tests/robots/, which check that no plugin failed to import there too.)"""
+    out = subprocess.run([str(BIN / "lerobot-eval"), "--help"], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "Could not import third-party plugin" not in out.stdout + out.stderr
-    if cli == "lerobot-eval":  # the one CLI that configures logging before discovering plugins
-        assert "Imported third-party plugin: lerobot_policy_skelwam" in out.stdout + out.stderr
+    assert "Imported third-party plugin: lerobot_policy_skelwam" in out.stdout + out.stderr
 
 
 @pytest.mark.slow

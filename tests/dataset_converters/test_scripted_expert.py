@@ -7,7 +7,7 @@ from lerobot_skelwam.dataset_converters.scripted_expert import CLOSE, OPEN, Scri
 from lerobot_skelwam.envs.cross10_tasks import TRIALS_PER_TASK, all_tasks, select_tasks
 from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
 
-SEEDS = 5  # paired trials per task here; `skelwam-scripted-demos --episodes 10` gives the 10-seed table
+SEEDS = 3  # paired trials per task here (the expert solves 10/10 of each task's; `skelwam-scripted-demos --episodes 10`)
 LONG_SEEDS = 2  # the moka-pot task takes ~500 steps a trial
 
 

@@ -40,6 +40,7 @@ def run_cli(name: str, *args: str, timeout: int = 600) -> subprocess.CompletedPr
     env = {**os.environ, "HF_HUB_OFFLINE": "1"}
     result = subprocess.run([str(BIN / name), *args], capture_output=True, text=True, env=env, timeout=timeout)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-6000:]
+    assert "Could not import third-party plugin" not in result.stdout + result.stderr
     return result
 
 
