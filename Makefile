@@ -34,16 +34,19 @@ unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: install demo test bench clean
 
-# --no-compile: no ahead-of-time bytecode; Python compiles the ~20% of the ~24,000 installed modules
-# that get imported, on first import (compiling them all made a fresh install 3.0-3.3 min instead of 1.6)
+# uv installs what pip installs (compared: the same versions, but for three released since the pip venv) in
+# 41 s instead of pip's 133 on a fresh 2-core machine, most of it torch's CUDA wheels, which uv fetches
+# and unpacks in parallel; pip stays in the venv (the packaging test builds a wheel with it). Like pip's
+# --no-compile, uv writes no bytecode ahead of time: Python compiles the ~20% of the ~24,000 installed
+# modules that get imported, on first import (compiling them all made an install 1.4-1.7 min longer).
 $(VENV)/.installed: pyproject.toml
 	@missing=$$(for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
 	if [ -n "$$missing" ]; then echo "installing system packages: $$missing"; \
 	  $(SUDO) apt-get update -qq && $(SUDO) DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; fi
 	@[ -n "$(PYTHON)" ] || { echo "Python 3.12 is required (LeRobot 0.6 needs >= 3.12); set PYTHON=/path/to/python3.12"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install -q --upgrade pip
-	$(VENV)/bin/pip install -q --no-compile -e ".[test]"
+	$(VENV)/bin/pip install -q --upgrade pip uv
+	$(VENV)/bin/uv pip install -q --python $(VENV)/bin/python -e ".[test]"
 	$(VENV)/bin/python -c "import libero.libero" </dev/null >/dev/null
 	touch $@
 

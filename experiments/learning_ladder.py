@@ -82,14 +82,18 @@ def rollout(policy, meta, task_key: str, scene_seed: int, control: str, episode_
         policy.predict_action_chunk = lambda batch, **kw: predict(apply_control(batch, control, policy.config.view_keys), **kw)
     policy.eval()
     policy.reset()
-    result = eval_policy(env, policy, env_pre, env_post, pre, post, n_episodes=1, start_seed=scene_seed,
-                         max_episodes_rendered=1, videos_dir=video_dir, return_episode_data=True)
+    try:
+        result = eval_policy(env, policy, env_pre, env_post, pre, post, n_episodes=1, start_seed=scene_seed,
+                             max_episodes_rendered=1, videos_dir=video_dir, return_episode_data=True)
+    finally:
+        env.close()
     tcp = result["episodes"]["observation.state"][:, 15:18]
     return {"success": bool(result["per_episode"][0]["success"]), "steps": int(len(tcp)),
             "lowest_tcp_z": float(tcp[:, 2].min()), "videos": result["video_paths"]}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    """The command line (``argv``: its arguments, default ``sys.argv[1:]``)."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--dataset", type=Path, required=True, help="a converted canonical dataset")
     parser.add_argument("--episode", type=int, default=0)
@@ -104,7 +108,7 @@ def main() -> None:
     parser.add_argument("--episode-length", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0, help="torch's seed (initialisation, flow noise) and the batch sampler's")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=JSON", help="a config field (repeatable)")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
 
     from lerobot_skelwam.dataset_metadata import PAIRED_TRIALS_KEY, read_dataset_metadata
     from lerobot_skelwam.policies.skelwam import SkelWAMConfig
@@ -141,7 +145,8 @@ def main() -> None:
         raise ValueError(f"episode {args.episode} of {args.dataset} is in an init-state scene; rung 1 replays sampled scenes")
     args.output_dir.mkdir(parents=True, exist_ok=True)
     run = rollout(policy, meta, args.task, scene["scene_seed"], args.control, args.episode_length, args.output_dir / "videos")
-    result = {"command": shlex.join([sys.executable, *sys.argv]), "train_seconds": round(train_s, 1), "frames": len(items),
+    command = [sys.executable, *sys.argv] if argv is None else [sys.executable, __file__, *argv]
+    result = {"command": shlex.join(command), "train_seconds": round(train_s, 1), "frames": len(items),
               "chunk_error": round(error, 4), "jaw_agreement": round(jaw_agreement, 4), "rollout": run, "losses": losses}
     (args.output_dir / "result.json").write_text(json.dumps(result, indent=1))
     print(json.dumps({k: v for k, v in result.items() if k != "losses"}, indent=1))

@@ -36,9 +36,8 @@ def cpu_load(request):
 # (--dist loadfile --no-loadscope-reorder), so these start first and the short files fill in behind
 # them; xdist's own order (most tests first) started the one-test pipeline and ladder files last.
 LONGEST_FILES = (
+    "test_pipeline.py",  # 612 (341, and the learning ladder's 271 since 2026-12-24)
     "envs/test_libero_cross10_env.py",  # 567
-    "test_pipeline.py",  # 341
-    "test_learning_ladder.py",  # 271
     "dataset_converters/test_scripted_expert.py",  # 254
     "envs/test_cross10_protocol.py",  # 190
     "dataset_converters/test_convert_libero.py",  # 187

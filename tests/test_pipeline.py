@@ -1,11 +1,13 @@
 """The main job end to end at a small size: scripted demos -> canonical dataset -> lerobot-train Stage A
 then B -> lerobot-eval with paired trials -> report -> staged Hub uploads; every artefact is checked
-against the others, and a rerun skips every finished stage."""
+against the others, and a rerun skips every finished stage. On the same demos, the learning ladder's
+first rung: a policy trained on one of them replays it closed loop."""
 
 import hashlib
 import json
 import math
 import os
+import runpy
 import shutil
 from pathlib import Path
 
@@ -24,6 +26,20 @@ ARGS = ["--demos", "2", "--steps-a", "4", "--steps-b", "4", "--batch-size", "2",
         "--num-workers", "0", "--checkpoints", "2", "--eval-samples", "2", "--hub-prefix", "tester/skelwam_demo", "--hub-dry-run"]
 METHODS = ("diffusion", "skelwam", "skelwam_wo_v")
 RANK_PROBE = Path(__file__).parent / "rank_probe"  # sitecustomize.py: each accelerate rank's parameter digests
+LADDER = Path(__file__).resolve().parents[1] / "experiments" / "learning_ladder.py"
+# the small preset (experts, lr 2e-3, schedule) at 2,000 steps, with a 300-step view autoencoder: on the
+# first of these demos (151 frames) seeds 0 and 1 succeed at steps 155 and 176 (1,000 steps at lr 3e-3: 274);
+# docs/transfer_experiment.md, rung 1
+RECIPE = ["--preset", "skelwam_small_stage_b", "--steps", "2000", "--lr", "2e-3", "--set", "fitted_autoencoder_steps=300"]
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    """The pipeline's first two stages at the test size, run once for both tests: two scripted demos of
+    ``cross_spatial_0`` in sampled scenes, and their canonical and native datasets (``<folder>/dataset``)."""
+    out = tmp_path_factory.mktemp("pipeline") / "demo"
+    main(["--output-dir", str(out), *ARGS, "--stages", "demos,dataset"])
+    return out
 
 
 class RecordingHub:
@@ -72,10 +88,10 @@ class RecordingHub:
 
 
 @pytest.mark.slow
-def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys, monkeypatch):
+def test_pipeline_end_to_end_then_rerun_skips(demos, tmp_path, capsys, monkeypatch):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    out = tmp_path / "demo"
+    out = demos
     main(["--output-dir", str(out), *ARGS])
     printed = capsys.readouterr().out
     assert f"pipeline output: {out.resolve()}" in printed
@@ -208,6 +224,29 @@ def test_pipeline_end_to_end_then_rerun_skips(tmp_path, capsys, monkeypatch):
     assert all(torch.equal(loaded[k], saved[k]) for k in action)
     with safe_open(str(stage_a / "model.safetensors"), "pt") as fa:
         assert not all(torch.equal(fa.get_tensor(k), saved[k]) for k in action)  # trained from Stage A
+
+
+@pytest.mark.slow
+def test_a_policy_trained_on_one_demo_replays_it_closed_loop(demos, tmp_path):
+    """Issue 18's first rung (``experiments/learning_ladder.py``): the small SkelWAM recipe trained on the
+    first demo, run closed loop on the Franka from that demo's own sampled scene, succeeds. Any break
+    between what training reads and what execution gives (features, normalisation, views, the decoder,
+    the jaw) makes it fail."""
+    out = tmp_path / "ladder"
+    runpy.run_path(str(LADDER))["main"]([
+        "--dataset", str(demos / "dataset" / "canonical"), "--episode", "0", "--output-dir", str(out), *RECIPE,
+        "--set", f"cache_dir={json.dumps(str(tmp_path / 'cache'))}"])  # its own fit of the view autoencoder
+    result = json.loads((out / "result.json").read_text())
+    first, last = result["losses"][:100], result["losses"][-100:]
+    flow = [sum(step["loss_flow"] for step in part) / len(part) for part in (first, last)]
+    assert flow[1] < 0.15 * flow[0], flow
+    assert result["chunk_error"] < 0.25, result["chunk_error"]  # normalised units, on the training frames
+    assert result["jaw_agreement"] > 0.95, result["jaw_agreement"]  # the jaw-event head: presence and timing of each switch
+    rollout = result["rollout"]
+    assert rollout["success"], rollout
+    assert rollout["steps"] < 1.3 * result["frames"], rollout  # at the demo's pace, not found by drifting
+    assert rollout["lowest_tcp_z"] < 0.08, rollout  # it went down to the bowl (z in the task frame, metres)
+    assert Path(rollout["videos"][0]).is_file()
 
 
 def test_pipeline_config_rejects_more_demos_than_initial_states(tmp_path):
