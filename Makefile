@@ -36,17 +36,24 @@ unexport PYTHONDONTWRITEBYTECODE
 
 # uv installs what pip installs (compared: the same versions, but for three released since the pip venv) in
 # 41 s instead of pip's 133 on a fresh 2-core machine, most of it torch's CUDA wheels, which uv fetches
-# and unpacks in parallel; pip stays in the venv (the packaging test builds a wheel with it). Like pip's
-# --no-compile, uv writes no bytecode ahead of time: Python compiles the ~20% of the ~24,000 installed
-# modules that get imported, on first import (compiling them all made an install 1.4-1.7 min longer).
+# and unpacks in parallel; pip stays in the venv (the packaging test builds a wheel with it). uv reads
+# its own settings (UV_INDEX_URL, ...), not pip's: `make test INSTALLER=pip` installs with pip instead.
+# Neither writes bytecode ahead of time (pip: --no-compile): Python compiles the ~20% of the ~24,000
+# installed modules that get imported, on first import (compiling them all made an install 1.4-1.7 min longer).
+INSTALLER ?= uv
+ifeq ($(INSTALLER),uv)
+PIP_INSTALL = $(VENV)/bin/uv pip install -q --python $(VENV)/bin/python
+else
+PIP_INSTALL = $(VENV)/bin/pip install -q --no-compile
+endif
 $(VENV)/.installed: pyproject.toml
 	@missing=$$(for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
 	if [ -n "$$missing" ]; then echo "installing system packages: $$missing"; \
 	  $(SUDO) apt-get update -qq && $(SUDO) DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; fi
 	@[ -n "$(PYTHON)" ] || { echo "Python 3.12 is required (LeRobot 0.6 needs >= 3.12); set PYTHON=/path/to/python3.12"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install -q --upgrade pip uv
-	$(VENV)/bin/uv pip install -q --python $(VENV)/bin/python -e ".[test]"
+	$(VENV)/bin/pip install -q --upgrade pip $(filter uv,$(INSTALLER))
+	$(PIP_INSTALL) -e ".[test]"
 	$(VENV)/bin/python -c "import libero.libero" </dev/null >/dev/null
 	touch $@
 
@@ -58,11 +65,13 @@ demo: install
 # The suite on both cores (pytest-xdist, one test file per worker at a time, the longest files first
 # (tests/conftest.py), one intra-op thread per process: torch's two threads per worker made small
 # models several times slower), then the
-# real-time robot tests alone, so that no other test's load makes a controller lag; each part prints
-# its 15 slowest tests.
+# real-time robot tests apart from the rest, so that no heavy test's load makes a controller lag: one
+# file per worker, so the LeRobot CLI runs (one after another) share the cores only with the JAKA
+# protocol tests (they also pass beside a busy loop per worker, --cpu-load 1); each part prints its
+# 15 slowest tests.
 test: install
 	OMP_NUM_THREADS=1 $(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=15 -m "not realtime"
-	$(VENV)/bin/python -m pytest -q --durations=15 -m realtime
+	$(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --durations=15 -m realtime
 
 bench: install
 	$(VENV)/bin/python benchmarks/bench_import.py

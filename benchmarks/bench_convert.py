@@ -56,7 +56,7 @@ def bench_teleop(folder: Path, frames: int, image_size: int) -> None:
         cell.set_configuration(x, 1.0)
         s = np.concatenate([x, [1.0]]).astype(np.float32)
         ds.add_frame({"observation.state": s, "action": s, "observation.images.external": cell.external(),
-                      "observation.images.wrist": cell.wrist()[0], "task": "bench"})
+                      "observation.images.wrist": cell.wrist(), "task": "bench"})
     ds.save_episode()
     ds.finalize()
     cell.set_configuration(e.home, 1.0)

@@ -82,7 +82,7 @@ def deployment_timing(robot: str, ticks: int) -> None:
     cell = SyntheticCell(embodiment, cell_calibration)
     x = embodiment.home.numpy()
     cell.set_configuration(x, 1.0)
-    frames = {"external": cell.external(), "wrist": cell.wrist()[0]}
+    frames = {"external": cell.external(), "wrist": cell.wrist()}
     deployment = SkeletonDeployment(embodiment, cell_calibration, control_dt=0.1)
     deployment.reset(x)
     observe, command = [], []

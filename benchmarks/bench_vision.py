@@ -98,7 +98,7 @@ def bench_physical(n: int) -> None:
             x = e.home.numpy() + 0.25 * np.sin(2 * np.pi * t / 24 + np.arange(e.dof))
             cell.set_configuration(x, 1.0)
             frames.append((cell.external(), x))
-            wrists.append((cell.wrist()[0], x))
+            wrists.append((cell.wrist(), x))
         cell.close()
         for label, bg in (("clean background", background), ("inpainting", None)):
             views = PhysicalViews(e, calibration, external_background=bg)

@@ -199,7 +199,7 @@ class CameraPublisher:
         self.cell.set_configuration(x, jaw)
         frames = {"external": self.cell.external(noise=self.noise)}
         if "wrist" in self.cell.views:
-            frames["wrist"] = self.cell.wrist(noise=self.noise)[0]
+            frames["wrist"] = self.cell.wrist(noise=self.noise)
         return frames
 
     def _run(self) -> None:

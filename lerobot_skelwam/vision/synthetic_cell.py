@@ -113,7 +113,10 @@ class SyntheticCell:
         v = self.views["external"]
         return v.robot_mask(self.data, EXTERNAL), v.render(self.data, EXTERNAL, hide_robot=True)
 
-    def wrist(self, noise: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
-        """The wrist camera's frame and its robot mask (H, W) bool."""
-        v, camera = self.views["wrist"], self.wrist_camera()
-        return self._noisy(v.render(self.data, camera), noise), v.robot_mask(self.data, camera)
+    def wrist(self, noise: float = 3.0) -> np.ndarray:
+        """The wrist camera's frame now."""
+        return self._noisy(self.views["wrist"].render(self.data, self.wrist_camera()), noise)
+
+    def wrist_mask(self) -> np.ndarray:
+        """The wrist camera's robot mask (H, W) bool now (a segmentation render, as long as a frame)."""
+        return self.views["wrist"].robot_mask(self.data, self.wrist_camera())

@@ -63,7 +63,7 @@ def recording(tmp_path_factory):
             truth.append((mask, draw_centerline(background, uv, depth)))  # the ideal canonical view
             state = np.concatenate([x, [jaw]]).astype(np.float32)
             ds.add_frame({"observation.state": state, "action": state, "observation.images.external": cell.external(3.0),
-                          "observation.images.wrist": cell.wrist(3.0)[0], "task": "put the toy in the box"})
+                          "observation.images.wrist": cell.wrist(3.0), "task": "put the toy in the box"})
         ds.save_episode()
     ds.finalize()
     cell.set_configuration(e.home, 1.0)

@@ -126,7 +126,7 @@ def _rollout(checkpoint, *robot_args: str, duration: int) -> dict[str, int]:
 def test_lerobot_rollout_skelwam_on_simulated_feagine_a03(tiny_checkpoint):
     port = _free_port()
     stats = _rollout(tiny_checkpoint, "--robot.type=feagine_a03", f"--robot.sim_camera_port={port}",
-                     "--robot.sim_camera_fps=2", f"--robot.cameras={zmq_cameras(port, fps=2)}", duration=18)
+                     "--robot.sim_camera_fps=2", f"--robot.cameras={zmq_cameras(port, fps=2)}", duration=10)
     assert stats["actions"] > SkelWAMConfig().n_action_steps  # it ran past the first chunk: replanned (however fast the machine)
     assert sum(v for k, v in stats.items() if k.startswith("decode_")) == stats["actions"]  # every one decoded by PCC
 

@@ -129,7 +129,7 @@ def test_wrist_view_fills_the_gripper_and_draws_the_jaw(cell):
     images = {}
     for jaw in (1.0, -1.0):
         cell.set_configuration(e.home, jaw)
-        frame, gripper = cell.wrist(NOISE)
+        frame, gripper = cell.wrist(NOISE), cell.wrist_mask()
         assert gripper.sum() > 500
         canonical = views.wrist_view(frame, e.home, jaw)
         native = views.wrist_view(frame, e.home, jaw, canonical=False)
@@ -169,7 +169,7 @@ def test_skeleton_deployment_draws_the_policy_state(cell):
 
     e, panda = cell.embodiment, load_embodiment("panda")
     cell.set_configuration(e.home, 1.0)
-    frames = {"external": cell.external(NOISE), "wrist": cell.wrist(NOISE)[0]}
+    frames = {"external": cell.external(NOISE), "wrist": cell.wrist(NOISE)}
     x = e.home.numpy()
     deployment = SkeletonDeployment(e, cell.calibration, control_dt=0.05)
     first = deployment.observe(x, 1.0, frames)
