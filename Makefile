@@ -65,13 +65,12 @@ demo: install
 # The suite on both cores (pytest-xdist, one test file per worker at a time, the longest files first
 # (tests/conftest.py), one intra-op thread per process: torch's two threads per worker made small
 # models several times slower), then the
-# real-time robot tests apart from the rest, so that no heavy test's load makes a controller lag: one
-# file per worker, so the LeRobot CLI runs (one after another) share the cores only with the JAKA
-# protocol tests (they also pass beside a busy loop per worker, --cpu-load 1); each part prints its
-# 15 slowest tests.
+# real-time robot tests apart from the rest, so that no heavy test's load makes a controller lag: two
+# files at a time (tests/conftest.py's REALTIME_ORDER), no more than two LeRobot CLI runs at once (they
+# also pass beside a busy loop per worker, --cpu-load 1); each part prints its 15 slowest tests.
 test: install
 	OMP_NUM_THREADS=1 $(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=15 -m "not realtime"
-	$(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --durations=15 -m realtime
+	$(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=15 -m realtime
 
 bench: install
 	$(VENV)/bin/python benchmarks/bench_import.py

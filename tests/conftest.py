@@ -46,10 +46,24 @@ LONGEST_FILES = (
 )
 
 
+# The real-time files in the order their two workers take them (`make test` runs them with
+# --no-loadscope-reorder): xdist gives a worker another file as soon as it has two tests or fewer left,
+# so the JAKA CLI file (two tests, ~95 s) and the short Feagine file go to one worker, the JAKA protocol
+# tests and then the Feagine CLI file (~35 s) to the other; in any other order one worker ran all three
+# CLI tests (~150 s for the part instead of ~100).
+REALTIME_ORDER = (
+    "robots/test_lerobot_cli_jaka_mini2.py",
+    "robots/test_jaka_mini2.py",
+    "robots/test_feagine_a03.py",
+    "robots/test_lerobot_cli_feagine_a03.py",
+)
+
+
 def _start_rank(item) -> int:
     root = Path(__file__).parent
     relative = item.path.relative_to(root).as_posix() if item.path.is_relative_to(root) else None
-    return LONGEST_FILES.index(relative) if relative in LONGEST_FILES else len(LONGEST_FILES)
+    order = LONGEST_FILES + REALTIME_ORDER
+    return order.index(relative) if relative in order else len(order)
 
 
 def pytest_collection_modifyitems(config, items):

@@ -1,10 +1,13 @@
-"""Helpers of the robot tests: the simulated JAKA controller as a separate process, LeRobot CLI runs,
-and waiting for a condition instead of sampling at a fixed moment (so a loaded machine only takes longer)."""
+"""Helpers of the robot tests: the simulated JAKA controller as a separate process, LeRobot CLI runs
+(lerobot-rollout of a checkpoint through the skeleton interface), and waiting for a condition instead
+of sampling at a fixed moment (so a loaded machine only takes longer)."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
+import socket
 import subprocess
 import sys
 import time
@@ -12,6 +15,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 BIN = Path(sys.executable).parent
+TASK = "put the block in the bowl"  # the language instruction of the CLI runs
 
 
 @contextmanager
@@ -42,6 +46,31 @@ def run_cli(name: str, *args: str, timeout: int = 600) -> subprocess.CompletedPr
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-6000:]
     assert "Could not import third-party plugin" not in result.stdout + result.stderr
     return result
+
+
+def free_port() -> int:
+    """A loopback TCP port free now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def robot_summary(log: str) -> dict[str, int]:
+    """The counters the robot logs when it disconnects (``actions=.., decode_reached=..``)."""
+    line = [ln for ln in log.splitlines() if "actions=" in ln][-1]
+    return {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", line)}
+
+
+def rollout_cli(checkpoint, *robot_args: str, duration: int) -> dict[str, int]:
+    """``lerobot-rollout`` of ``checkpoint`` for ``duration`` s on the robot ``robot_args`` name, through its
+    skeleton interface; the robot's counters (``robot_summary``)."""
+    result = run_cli(
+        "lerobot-rollout", "--strategy.type=base", f"--policy.path={checkpoint}", "--policy.device=cpu",
+        "--robot.interface=skeleton", "--robot.canonical_image_size=64", "--robot.watchdog_timeout_s=3",
+        "--robot.camera_max_age_ms=3000",
+        *robot_args, f"--task={TASK}", f"--duration={duration}", "--fps=10", "--return_to_initial_position=false",
+    )
+    return robot_summary(result.stdout + result.stderr)
 
 
 def wait_until(condition, timeout_s: float = 10.0, poll_s: float = 0.01, what: str = "the condition"):

@@ -1,9 +1,7 @@
-"""The robots through LeRobot's own CLIs against the simulated controllers: drag-teach recording
-with lerobot-record (then lerobot-replay, and the teleoperation converter), and a tiny SkelWAM checkpoint deployed with
-lerobot-rollout on the Feagine A03 and the JAKA mini2 through the skeleton interface."""
+"""The JAKA mini2 through LeRobot's own CLIs against its simulated controller: drag-teach recording with
+lerobot-record (then lerobot-replay, and the teleoperation converter), and a tiny SkelWAM checkpoint
+deployed with lerobot-rollout through the skeleton interface."""
 
-import re
-import socket
 import time
 
 import pytest
@@ -11,32 +9,10 @@ import torch
 
 from lerobot_skelwam.dataset_converters.convert_teleop import convert
 from lerobot_skelwam.policies.skelwam import SkelWAMConfig
-from lerobot_skelwam.policies.skelwam.modeling_skelwam import SkelWAMPolicy
-from lerobot_skelwam.policies.skelwam.processor_skelwam import make_skelwam_pre_post_processors
 from lerobot_skelwam.robots.jaka_mini2.jaka_client import JakaClient
 from lerobot_skelwam.robots.jaka_mini2.jaka_protocol import SERVO_CYCLE_S
 
-from .sim_processes import run_cli, sim_jaka_process, zmq_cameras
-
-TASK = "put the block in the bowl"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture(scope="module")
-def tiny_checkpoint(tmp_path_factory):
-    """An untrained tiny Stage-B SkelWAM saved the way lerobot-train saves one (config, weights, processors)."""
-    path = tmp_path_factory.mktemp("skelwam_tiny")
-    torch.manual_seed(0)
-    policy = SkelWAMPolicy(SkelWAMConfig.from_preset("skelwam_tiny_stage_b"))
-    policy.save_pretrained(path)
-    for pipeline in make_skelwam_pre_post_processors(policy.config):
-        pipeline.save_pretrained(path)
-    return path
+from .sim_processes import TASK, rollout_cli, run_cli, sim_jaka_process, zmq_cameras
 
 
 def _settled_joints(client: JakaClient, timeout_s: float = 10.0) -> tuple[float, ...]:
@@ -50,12 +26,6 @@ def _settled_joints(client: JakaClient, timeout_s: float = 10.0) -> tuple[float,
             return current
         previous = current
     raise AssertionError(f"the arm did not settle within {timeout_s} s")
-
-
-def _robot_summary(log: str) -> dict[str, int]:
-    """The counters the robot logs when it disconnects (``actions=.., decode_reached=..``)."""
-    line = [ln for ln in log.splitlines() if "actions=" in ln][-1]
-    return {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", line)}
 
 
 @pytest.mark.slow
@@ -112,30 +82,11 @@ def test_lerobot_record_drag_teach_then_teleop_converter(tmp_path):
     assert canonical[0]["observation.state"].shape == (25,)
 
 
-def _rollout(checkpoint, *robot_args: str, duration: int) -> dict[str, int]:
-    result = run_cli(
-        "lerobot-rollout", "--strategy.type=base", f"--policy.path={checkpoint}", "--policy.device=cpu",
-        "--robot.interface=skeleton", "--robot.canonical_image_size=64", "--robot.watchdog_timeout_s=3",
-        "--robot.camera_max_age_ms=3000",
-        *robot_args, f"--task={TASK}", f"--duration={duration}", "--fps=10", "--return_to_initial_position=false",
-    )
-    return _robot_summary(result.stdout + result.stderr)
-
-
-@pytest.mark.slow
-def test_lerobot_rollout_skelwam_on_simulated_feagine_a03(tiny_checkpoint):
-    port = _free_port()
-    stats = _rollout(tiny_checkpoint, "--robot.type=feagine_a03", f"--robot.sim_camera_port={port}",
-                     "--robot.sim_camera_fps=2", f"--robot.cameras={zmq_cameras(port, fps=2)}", duration=10)
-    assert stats["actions"] > SkelWAMConfig().n_action_steps  # it ran past the first chunk: replanned (however fast the machine)
-    assert sum(v for k, v in stats.items() if k.startswith("decode_")) == stats["actions"]  # every one decoded by PCC
-
-
 @pytest.mark.slow
 def test_lerobot_rollout_skelwam_on_simulated_jaka_mini2(tiny_checkpoint):
     with sim_jaka_process(camera_fps=5) as ports:
-        stats = _rollout(tiny_checkpoint, "--robot.type=jaka_mini2", "--robot.host=127.0.0.1",
-                         f"--robot.command_port={ports['command_port']}", f"--robot.state_port={ports['state_port']}",
-                         f"--robot.cameras={zmq_cameras(ports['camera_port'], fps=5)}", duration=8)
+        stats = rollout_cli(tiny_checkpoint, "--robot.type=jaka_mini2", "--robot.host=127.0.0.1",
+                            f"--robot.command_port={ports['command_port']}", f"--robot.state_port={ports['state_port']}",
+                            f"--robot.cameras={zmq_cameras(ports['camera_port'], fps=5)}", duration=8)
     assert stats["actions"] > SkelWAMConfig().n_action_steps  # it ran past the first chunk: replanned
     assert sum(v for k, v in stats.items() if k.startswith("decode_")) == stats["actions"]  # every one decoded by Placo
