@@ -49,8 +49,8 @@ LONGEST_FILES = (
 # The real-time files in the order their two workers take them (`make test` runs them with
 # --no-loadscope-reorder): xdist gives a worker another file as soon as it has two tests or fewer left,
 # so the JAKA CLI file (two tests, ~95 s) and the short Feagine file go to one worker, the JAKA protocol
-# tests and then the Feagine CLI file (~35 s) to the other; in any other order one worker ran all three
-# CLI tests (~150 s for the part instead of ~100).
+# tests and then the Feagine CLI file (~35 s) to the other; in xdist's own order one worker ran all three
+# CLI tests (149-155 s for the part, against 131-134 s in this order).
 REALTIME_ORDER = (
     "robots/test_lerobot_cli_jaka_mini2.py",
     "robots/test_jaka_mini2.py",

@@ -62,8 +62,8 @@ def robot_summary(log: str) -> dict[str, int]:
 
 
 def rollout_cli(checkpoint, *robot_args: str, duration: int) -> dict[str, int]:
-    """``lerobot-rollout`` of ``checkpoint`` for ``duration`` s on the robot ``robot_args`` name, through its
-    skeleton interface; the robot's counters (``robot_summary``)."""
+    """``lerobot-rollout`` of ``checkpoint`` for ``duration`` s on the robot that ``robot_args`` configure,
+    through its skeleton interface; returns the robot's counters (``robot_summary``)."""
     result = run_cli(
         "lerobot-rollout", "--strategy.type=base", f"--policy.path={checkpoint}", "--policy.device=cpu",
         "--robot.interface=skeleton", "--robot.canonical_image_size=64", "--robot.watchdog_timeout_s=3",
