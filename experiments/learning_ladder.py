@@ -11,8 +11,9 @@ presets.
     python experiments/learning_ladder.py --dataset runs/mem1/dataset/canonical --output-dir runs/ladder/w64 \\
         --steps 2000 --set 'action_scheduler={"train_shift":1.0,"infer_shift":5.0,"num_train_timesteps":1000}'
 
-Writes ``result.json`` (settings, loss curve, chunk error on the training frames, rollout), ``loss.png``
-and the rollout video into ``--output-dir``.
+Writes ``result.json`` (settings, loss curve, chunk error on the training frames, the rollout and where
+its jaw first closed against the demo), ``loss.png`` (each loss term against step) and the rollout video
+into ``--output-dir``.
 """
 
 from __future__ import annotations
@@ -62,7 +63,20 @@ def chunk_error(policy, items: list[dict], control: str) -> tuple[float, float]:
     return sum(errors) / len(errors), sum(jaw) / len(jaw)
 
 
-def rollout(policy, meta, task_key: str, scene_seed: int, control: str, episode_length: int, video_dir: Path) -> dict:
+def first_grasp(states) -> tuple[int, list[float]] | None:
+    """The first step whose jaw state is closed and the TCP position there (task frame, m); None if the
+    jaw never closes. ``states``: (steps, 25) canonical states."""
+    from lerobot_skelwam.skeleton.canonical_state import JAW, TCP_POSITION
+
+    closed = torch.nonzero(torch.as_tensor(states)[:, JAW] < 0)
+    if not len(closed):
+        return None
+    step = int(closed[0])
+    return step, [float(v) for v in torch.as_tensor(states)[step, TCP_POSITION]]
+
+
+def rollout(policy, meta, task_key: str, scene_seed: int, control: str, episode_length: int, video_dir: Path,
+            demo_grasp: tuple[int, list[float]] | None = None) -> dict:
     import gymnasium as gym
     from lerobot.policies.factory import make_pre_post_processors
     from lerobot.scripts.lerobot_eval import eval_policy
@@ -87,9 +101,14 @@ def rollout(policy, meta, task_key: str, scene_seed: int, control: str, episode_
                              max_episodes_rendered=1, videos_dir=video_dir, return_episode_data=True)
     finally:
         env.close()
-    tcp = result["episodes"]["observation.state"][:, 15:18]
-    return {"success": bool(result["per_episode"][0]["success"]), "steps": int(len(tcp)),
-            "lowest_tcp_z": float(tcp[:, 2].min()), "videos": result["video_paths"]}
+    states = result["episodes"]["observation.state"]
+    grasp = first_grasp(states)
+    run = {"success": bool(result["per_episode"][0]["success"]), "steps": int(len(states)),
+           "lowest_tcp_z": float(states[:, 17].min()), "videos": result["video_paths"]}
+    if grasp and demo_grasp:  # where the jaw first closed, against the demo (task frame, m)
+        offset = torch.tensor(grasp[1]) - torch.tensor(demo_grasp[1])
+        run |= {"grasp_step": grasp[0], "demo_grasp_step": demo_grasp[0], "grasp_offset_m": [round(float(v), 4) for v in offset]}
+    return run
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -113,6 +132,7 @@ def main(argv: list[str] | None = None) -> None:
     from lerobot_skelwam.dataset_metadata import PAIRED_TRIALS_KEY, read_dataset_metadata
     from lerobot_skelwam.policies.skelwam import SkelWAMConfig
     from lerobot_skelwam.policies.skelwam.modeling_skelwam import SkelWAMPolicy
+    from lerobot_skelwam.training_curves import plot_training_curves
 
     torch.manual_seed(args.seed)
     overrides = {key: json.loads(value) for key, value in (s.split("=", 1) for s in args.set)}
@@ -144,11 +164,15 @@ def main(argv: list[str] | None = None) -> None:
     if scene["init_state_index"] is not None:
         raise ValueError(f"episode {args.episode} of {args.dataset} is in an init-state scene; rung 1 replays sampled scenes")
     args.output_dir.mkdir(parents=True, exist_ok=True)
-    run = rollout(policy, meta, args.task, scene["scene_seed"], args.control, args.episode_length, args.output_dir / "videos")
+    demo_states = torch.stack([item["observation.state"].reshape(-1, 25)[-1] for item in items])
+    run = rollout(policy, meta, args.task, scene["scene_seed"], args.control, args.episode_length, args.output_dir / "videos",
+                  first_grasp(demo_states))
     command = [sys.executable, *sys.argv] if argv is None else [sys.executable, __file__, *argv]
     result = {"command": shlex.join(command), "train_seconds": round(train_s, 1), "frames": len(items),
               "chunk_error": round(error, 4), "jaw_agreement": round(jaw_agreement, 4), "rollout": run, "losses": losses}
     (args.output_dir / "result.json").write_text(json.dumps(result, indent=1))
+    plot_training_curves({term: {"train": [(i + 1, step[term]) for i, step in enumerate(losses)], "eval": []} for term in losses[0]},
+                         args.output_dir / "loss.png")
     print(json.dumps({k: v for k, v in result.items() if k != "losses"}, indent=1))
 
 
