@@ -29,7 +29,7 @@ RANK_PROBE = Path(__file__).parent / "rank_probe"  # sitecustomize.py: each acce
 LADDER = Path(__file__).resolve().parents[1] / "experiments" / "learning_ladder.py"
 # the small preset (experts, lr 2e-3, schedule) at 2,000 steps, with a 300-step view autoencoder, seed 1: on the
 # first of these demos (151 frames) it succeeds at step 176 on one CPU and 140 on another (AMD EPYC), where
-# seeds 0-3 succeed in only 2 of 4 runs (docs/transfer_experiment.md, rung 1); training is deterministic per CPU
+# seeds 0-7 succeed in only 5 of 8 runs (docs/transfer_experiment.md, rung 1); training is deterministic per CPU
 RECIPE = ["--preset", "skelwam_small_stage_b", "--steps", "2000", "--lr", "2e-3", "--seed", "1",
           "--set", "fitted_autoencoder_steps=300"]
 
