@@ -68,11 +68,12 @@ def first_grasp(states) -> tuple[int, list[float]] | None:
     jaw never closes. ``states``: (steps, 25) canonical states."""
     from lerobot_skelwam.skeleton.canonical_state import JAW, TCP_POSITION
 
-    closed = torch.nonzero(torch.as_tensor(states)[:, JAW] < 0)
+    states = torch.as_tensor(states)
+    closed = torch.nonzero(states[:, JAW] < 0)
     if not len(closed):
         return None
     step = int(closed[0])
-    return step, [float(v) for v in torch.as_tensor(states)[step, TCP_POSITION]]
+    return step, states[step, TCP_POSITION].tolist()
 
 
 def rollout(policy, meta, task_key: str, scene_seed: int, control: str, episode_length: int, video_dir: Path,
@@ -84,6 +85,7 @@ def rollout(policy, meta, task_key: str, scene_seed: int, control: str, episode_
     from lerobot_skelwam.envs.config_libero_cross10 import LiberoCross10EnvConfig
     from lerobot_skelwam.envs.cross10_tasks import select_tasks
     from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
+    from lerobot_skelwam.skeleton.canonical_state import TCP_POSITION
 
     size = policy.config.view_size
     task = select_tasks(task_key)[0]
@@ -104,7 +106,7 @@ def rollout(policy, meta, task_key: str, scene_seed: int, control: str, episode_
     states = result["episodes"]["observation.state"]
     grasp = first_grasp(states)
     run = {"success": bool(result["per_episode"][0]["success"]), "steps": int(len(states)),
-           "lowest_tcp_z": float(states[:, 17].min()), "videos": result["video_paths"]}
+           "lowest_tcp_z": float(states[:, TCP_POSITION][:, 2].min()), "videos": result["video_paths"]}
     if grasp and demo_grasp:  # where the jaw first closed, against the demo (task frame, m)
         offset = torch.tensor(grasp[1]) - torch.tensor(demo_grasp[1])
         run |= {"grasp_step": grasp[0], "demo_grasp_step": demo_grasp[0], "grasp_offset_m": [round(float(v), 4) for v in offset]}
