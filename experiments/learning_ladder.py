@@ -29,6 +29,8 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from lerobot_skelwam.skeleton.canonical_state import JAW, STATE_NAMES, TCP_POSITION
+
 CONTROLS = ("none", "blank_views", "zero_state")
 
 
@@ -66,8 +68,6 @@ def chunk_error(policy, items: list[dict], control: str) -> tuple[float, float]:
 def first_grasp(states) -> tuple[int, list[float]] | None:
     """The first step whose jaw state is closed and the TCP position there (task frame, m); None if the
     jaw never closes. ``states``: (steps, 25) canonical states."""
-    from lerobot_skelwam.skeleton.canonical_state import JAW, TCP_POSITION
-
     states = torch.as_tensor(states)
     closed = torch.nonzero(states[:, JAW] < 0)
     if not len(closed):
@@ -85,7 +85,6 @@ def rollout(policy, meta, task_key: str, scene_seed: int, control: str, episode_
     from lerobot_skelwam.envs.config_libero_cross10 import LiberoCross10EnvConfig
     from lerobot_skelwam.envs.cross10_tasks import select_tasks
     from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
-    from lerobot_skelwam.skeleton.canonical_state import TCP_POSITION
 
     size = policy.config.view_size
     task = select_tasks(task_key)[0]
@@ -166,7 +165,7 @@ def main(argv: list[str] | None = None) -> None:
     if scene["init_state_index"] is not None:
         raise ValueError(f"episode {args.episode} of {args.dataset} is in an init-state scene; rung 1 replays sampled scenes")
     args.output_dir.mkdir(parents=True, exist_ok=True)
-    demo_states = torch.stack([item["observation.state"].reshape(-1, 25)[-1] for item in items])
+    demo_states = torch.stack([item["observation.state"].reshape(-1, len(STATE_NAMES))[-1] for item in items])
     run = rollout(policy, meta, args.task, scene["scene_seed"], args.control, args.episode_length, args.output_dir / "videos",
                   first_grasp(demo_states))
     command = [sys.executable, *sys.argv] if argv is None else [sys.executable, __file__, *argv]
