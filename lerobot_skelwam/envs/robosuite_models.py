@@ -122,6 +122,22 @@ def _flatten(spec: mujoco.MjSpec, meshdir: str, texturedir: str) -> None:
     for joint in spec.joints:
         joint.armature = max(joint.armature, MIN_ARMATURE)
         joint.damping = max(joint.damping, MIN_DAMPING)
+    _drop_unused_assets(spec)
+
+
+def _drop_unused_assets(spec: mujoco.MjSpec) -> None:
+    """Delete the meshes no geom uses, the materials nothing uses and the textures no kept material
+    uses. ``attach_body`` copies every asset of the source model, so without this the gripper model
+    carried all of the arm's meshes (0.36M vertices of the UR5e's), compiled into every scene unused."""
+    meshes = {geom.meshname for geom in spec.geoms}
+    materials = {element.material for collection in (spec.geoms, spec.sites, spec.tendons) for element in collection}
+    for mesh in [m for m in spec.meshes if m.name not in meshes]:
+        spec.delete(mesh)
+    for material in [m for m in spec.materials if m.name not in materials]:
+        spec.delete(material)
+    textures = {name for material in spec.materials for name in material.textures if name}
+    for texture in [t for t in spec.textures if t.name not in textures and t.type != mujoco.mjtTexture.mjTEXTURE_SKYBOX]:
+        spec.delete(texture)
 
 
 def _graft(source: mujoco.MjSpec, body: str, root_name: str, pose: Pose) -> mujoco.MjSpec:

@@ -39,6 +39,9 @@ def test_grip_site_is_the_registry_tcp(name):
     assert len(jaw) >= 3, jaw  # the flange carrier and at least two finger bodies
     parts = robosuite_parts(e)
     assert model.nu == len(parts.sim_joints) + len(gripper.actuators)
+    meshes = lambda m: set(m.geom_dataid[m.geom_type == mujoco.mjtGeom.mjGEOM_MESH])  # noqa: E731
+    assert meshes(model) == set(range(model.nmesh)), "a mesh no geom uses is compiled into every scene"
+    assert model.nmesh == len(meshes(own)), "the robot and the gripper together carry each of the arm's meshes once"
     assert [model.actuator(f"robot0_torq_{j}").trnid[0] for j in parts.sim_joints] == [model.joint(f"robot0_{j}").id for j in parts.sim_joints]
     for x in e.random_configurations(5, torch.Generator().manual_seed(1)):
         for j, v in zip(e.kinematic_joint_names, e.kinematic_joint_positions(x).numpy()):
