@@ -78,6 +78,11 @@ def memory_stages(robot: str, task: str, action_type: str, size: int) -> list[tu
     stages.append(("first reset (scene, fixtures, views)", _resident_mb()))
     env.reset(seed=1001)
     stages.append(("second reset", _resident_mb()))
+    env.reset(seed=1002)
+    import mujoco
+
+    cache_mb = mujoco.mj_getCacheSize(mujoco.mj_getCache()) / 1e6
+    stages.append((f"third reset (MuJoCo's asset cache {cache_mb:.0f} MB)", _resident_mb()))
     env.step(env.action_space.sample() * 0)
     stages.append(("a step", _resident_mb()))
     env.close()

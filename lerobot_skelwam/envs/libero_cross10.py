@@ -88,6 +88,7 @@ DEFAULT_CAMERA_MAPPING = LEROBOT_CAMERA_MAPPING
 JOINT_KP = 1000.0  # joint-position controller stiffness (robosuite scales it by the mass matrix): a 31 rad/s bandwidth
 SCENES = ("init_state", "sampled")  # where a reset's objects come from (see LiberoCross10Env)
 SCENE_SEED = 0  # fixture seed of paired trial 0 when reset is given none; trial j uses SCENE_SEED + j
+ASSET_CACHE_MB = 128  # MuJoCo's asset cache per process (see _limit_asset_cache)
 _IDENTITY_SCALE = 100.0  # controller input/output range: deltas pass through unscaled
 _PREFIX = "robot0_"
 _DUMMY_ACTION = np.array([0, 0, 0, 0, 0, 0, GRIPPER_OPEN])  # LeRobot's get_libero_dummy_action
@@ -125,6 +126,17 @@ def _freeze_long_lived_objects() -> None:
     collections scans only what came after, scenes included."""
     gc.collect()
     gc.freeze()
+
+
+@functools.cache
+def _limit_asset_cache() -> None:
+    """Once per process, before its first scene: MuJoCo's asset cache (decoded meshes and textures,
+    kept across compiles; 500 MiB by default) holds at most ``ASSET_CACHE_MB``. A LIBERO scene's files
+    filled 170-270 MB of it, which every worker kept. At 128 MB a hard reset decodes again what the
+    cache let go: at most 0.25 s more a reset, 78-208 MB less at the peak (UR5e, four tasks, five
+    resets each; docs/scale.md). A smaller capacity set before is kept."""
+    cache = mujoco.mj_getCache()
+    mujoco.mj_setCacheCapacity(cache, min(mujoco.mj_getCacheCapacity(cache), ASSET_CACHE_MB * 10**6))
 
 
 def _robosuite_render_option() -> mujoco.MjvOption:
@@ -232,6 +244,7 @@ class LiberoCross10Env(gym.Env):
         from libero.libero.envs.env_wrapper import ControlEnv
 
         _freeze_long_lived_objects()
+        _limit_asset_cache()
         use_libero_assets(get_render_profile(self.render_profile).max_texture_size)
         key = "Panda" if self.is_source else register_libero_robot(self.robot)
         # LIBERO's OffScreenRenderEnv with robosuite's own offscreen context left out: SceneViews

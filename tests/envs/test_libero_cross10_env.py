@@ -10,7 +10,7 @@ import pytest
 
 from lerobot_skelwam.embodiments import SOURCE_EMBODIMENT, target_embodiment_names
 from lerobot_skelwam.envs.cross10_tasks import TRIALS_PER_TASK, all_tasks, select_tasks
-from lerobot_skelwam.envs.libero_cross10 import LiberoCross10Env
+from lerobot_skelwam.envs.libero_cross10 import ASSET_CACHE_MB, LiberoCross10Env
 from lerobot_skelwam.envs.libero_robots import initial_configuration, panda_initial_tcp, panda_tcp
 from lerobot_skelwam.envs.libero_scene import RobotBlock, panda_arm_joints
 from lerobot_skelwam.envs.robosuite_models import Pose, mount_transform
@@ -260,6 +260,17 @@ def test_a_hard_reset_releases_the_old_scenes_renderer_before_it_compiles_the_ne
     after = env.render()
     assert env._views is not old_views and env._views.model is env.sim.model._model
     assert after.shape == before.shape
+
+
+def test_mujocos_asset_cache_stays_within_its_limit_across_hard_resets(ur5e_goal_8):
+    """The env holds MuJoCo's asset cache (500 MiB by default; a LIBERO scene's decoded files took
+    170-270 MB of it) to ``ASSET_CACHE_MB``, and the cache still serves the scene's files."""
+    env = ur5e_goal_8
+    env.reset()
+    env.reset(options={"trial": env.current_trial})
+    cache, limit = mujoco.mj_getCache(), ASSET_CACHE_MB * 10**6
+    assert mujoco.mj_getCacheCapacity(cache) <= limit
+    assert limit / 2 < mujoco.mj_getCacheSize(cache) <= limit
 
 
 def test_a_seeded_reset_is_reproducible_and_new_seeds_keep_the_paired_order(ur5e_goal_8):
