@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from lerobot.utils.constants import OBS_IMAGES
 
+from ..embodiments.model import kinematic_spec
 from ..features import NATIVE_EXTERNAL_VIEW, NATIVE_WRIST_VIEW
 from ..skeleton.canonical_state import jaw_state
 
@@ -108,7 +109,7 @@ class PandaFrames:
 
 @functools.cache
 def panda_frames() -> PandaFrames:
-    """robosuite's Panda with its gripper (LIBERO's), compiled alone, against the registry Panda."""
+    """robosuite's Panda with its gripper (LIBERO's), its kinematic tree compiled alone, against the registry Panda."""
     from robosuite.models.grippers import PandaGripper
     from robosuite.models.robots import Panda
 
@@ -116,7 +117,8 @@ def panda_frames() -> PandaFrames:
 
     robot = Panda()
     robot.add_gripper(PandaGripper())
-    model = mujoco.MjModel.from_xml_string(robot.get_xml())
+    # frames only (no mesh read): the full model held 45 MB of meshes for the process's lifetime
+    model = kinematic_spec(mujoco.MjSpec.from_string(robot.get_xml()), set(robot.joints)).compile()
     data = mujoco.MjData(model)
     adr = np.array([model.joint(name).qposadr[0] for name in robot.joints])
     data.qpos[adr] = robot.init_qpos

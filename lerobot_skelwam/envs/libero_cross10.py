@@ -134,9 +134,12 @@ def _limit_asset_cache() -> None:
     kept across compiles; 500 MiB by default) holds at most ``ASSET_CACHE_MB``. A LIBERO scene's files
     filled 170-270 MB of it, which every worker kept. At 128 MB a hard reset decodes again what the
     cache let go: at most 0.25 s more a reset, 78-208 MB less at the peak (UR5e, four tasks, five
-    resets each; docs/scale.md). A smaller capacity set before is kept."""
+    resets each; docs/scale.md). A smaller capacity set before is kept. The cache is emptied first:
+    MuJoCo 3.3.7 can crash or hang trimming a filled cache to a smaller capacity."""
     cache = mujoco.mj_getCache()
-    mujoco.mj_setCacheCapacity(cache, min(mujoco.mj_getCacheCapacity(cache), ASSET_CACHE_MB * 10**6))
+    capacity = min(mujoco.mj_getCacheCapacity(cache), ASSET_CACHE_MB * 10**6)
+    mujoco.mj_clearCache(cache)
+    mujoco.mj_setCacheCapacity(cache, capacity)
 
 
 def _robosuite_render_option() -> mujoco.MjvOption:
@@ -245,7 +248,8 @@ class LiberoCross10Env(gym.Env):
 
         _freeze_long_lived_objects()
         _limit_asset_cache()
-        use_libero_assets(get_render_profile(self.render_profile).max_texture_size)
+        profile = get_render_profile(self.render_profile)
+        use_libero_assets(profile.max_texture_size)
         key = "Panda" if self.is_source else register_libero_robot(self.robot)
         # LIBERO's OffScreenRenderEnv with robosuite's own offscreen context left out: SceneViews
         # renders every image, and building that unused context cost ~1 s per scene build
@@ -261,6 +265,14 @@ class LiberoCross10Env(gym.Env):
             control_freq=self.control_freq,
             hard_reset=self.hard_reset,
         )
+        # every scene compiled from here on reads the profile's simplified meshes; the one LIBERO compiled
+        # above from the full meshes is rebuilt so (when resets are hard, the first reset rebuilds it),
+        # and MuJoCo's asset cache lets go of those meshes, which no later compile reads
+        env.env.set_xml_processor(profile.prepare_xml)
+        if profile.max_mesh_triangles is not None:
+            if not self.hard_reset:
+                env.env.reset_from_xml_string(env.env.model.get_xml())
+            mujoco.mj_clearCache(mujoco.mj_getCache())
         # the robot's controller and initial joints: in robot_configs, from which a hard reset rebuilds the
         # robot, and on the robot built already, whose every reset loads its controller anew (no rebuild here)
         robot_config, robot = env.env.robot_configs[0], env.env.robots[0]

@@ -1,10 +1,13 @@
 """Cheaper visual meshes for rendering: quadric edge-collapse simplification (``fast-simplification``)
-of a compiled model's visual-only meshes, written back into that model's mesh arrays.
+of a model's visual-only meshes, either written back into a compiled model's mesh arrays
+(``simplify_visual_meshes``) or, before a compile, as simplified mesh files that the model's MJCF
+names instead of the originals (``with_simplified_visual_meshes``), so the compiled model, MuJoCo's
+asset cache and the compile itself never hold the full meshes.
 
 Software GL (OSMesa / llvmpipe) pays per triangle, so a LIBERO scene (~280k visible triangles) costs
 about the same at 64 px as at 224 px. Only meshes that no colliding geom uses are touched (nothing
-physical reads them once the model is compiled), in the model handed in, so a simulated model can be
-simplified for drawing in place. Simplifying a model again changes nothing.
+physical reads them: robosuite's scenes take inertia from group-0 geoms only), so a simulated model can be
+simplified for drawing. Simplifying a model again changes nothing.
 Vertices stay in the mesh frame (metres); normals are recomputed per face corner with a crease angle,
 texture seams are kept as borders.
 """
@@ -16,6 +19,7 @@ import hashlib
 import os
 import zipfile
 from pathlib import Path
+from xml.etree import ElementTree
 
 import mujoco
 import numpy as np
@@ -27,6 +31,7 @@ _WELD_DECIMALS = 7  # vertices closer than 1e-7 (mesh units) are one vertex befo
 
 
 _SIMPLIFIED: dict[tuple[bytes, int], tuple] = {}  # mesh content digest, budget -> simplify_mesh's result
+_FILES: dict[tuple, Path | None] = {}  # source path, size, mtime, scale, budget -> simplified_mesh_file's result
 _WRITTEN: set[tuple[bytes, int]] = set()  # content digests (and budgets) of meshes as simplify_visual_meshes left them
 _ARRAYS = ("P", "faces", "normals", "normal_faces", "uv", "uv_faces")  # simplify_mesh's result, by name
 _FORMAT = 1  # of the files in simplified_meshes/: raise it when simplify_mesh's result changes
@@ -149,18 +154,104 @@ def visual_only_meshes(model: mujoco.MjModel) -> np.ndarray:
     return np.setdiff1d(used, colliding)
 
 
+def from_simplified_file(model: mujoco.MjModel, i: int) -> bool:
+    """Whether mesh ``i`` was compiled from a file ``simplified_mesh_file`` wrote (simplified already)."""
+    at = int(model.mesh_pathadr[i])
+    return at >= 0 and model.paths[at:].split(b"\0", 1)[0].decode().startswith(str(_simplified_meshes_dir()))
+
+
+def simplified_mesh_file(source: Path, scale: tuple[float, float, float], max_triangles: int) -> Path | None:
+    """An OBJ file of the mesh file ``source``, as a model that scales it by ``scale`` compiles it,
+    simplified as ``simplify_visual_meshes`` would simplify that compiled mesh (the same digest, so the
+    same result), or None when the mesh has no more faces than ``max_triangles`` or simplifying removes
+    none. The file is in the source's own units and frame, so the model's ``scale`` and geom poses stay
+    right, and the compiled mesh is the one ``simplify_visual_meshes`` would leave, up to rounding.
+    Written once per machine into the simplified meshes folder (atomically), keyed by the source's
+    path, size and modification time, the scale and the budget; a file MuJoCo cannot compile alone is
+    left as it is (None)."""
+    stat = source.stat()
+    key = (str(source), stat.st_size, stat.st_mtime_ns, tuple(scale), max_triangles)
+    if key in _FILES:
+        return _FILES[key]
+    stem = hashlib.blake2b(repr(key).encode(), digest_size=16).hexdigest()
+    obj, unchanged = _simplified_meshes_dir() / f"{stem}.obj", _simplified_meshes_dir() / f"{stem}.unchanged"
+    if not obj.exists() and not unchanged.exists():
+        _write_simplified_file(source, np.asarray(scale, dtype=np.float64), max_triangles, obj, unchanged)
+    _FILES[key] = obj if obj.exists() else None
+    return _FILES[key]
+
+
+def _write_simplified_file(source: Path, scale: np.ndarray, max_triangles: int, obj: Path, unchanged: Path) -> None:
+    spec = mujoco.MjSpec()
+    spec.compiler.inertiagrouprange = [0, 0]  # as robosuite compiles: the drawn geom has no inertia
+    spec.add_mesh(name="mesh", file=str(source), scale=scale.tolist())
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mesh", contype=0, conaffinity=0, group=1)
+    try:
+        model = spec.compile()
+    except ValueError:
+        unchanged.touch()
+        return
+    nf, parts = int(model.mesh_facenum[0]), _mesh_parts(model, 0)
+    P, Fs, N, NF, UV, UVF = _cached_simplification(_digest(parts), max_triangles, parts) if nf > max_triangles else (None,) * 6
+    if Fs is None or len(Fs) >= nf:
+        unchanged.touch()
+        return
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, model.mesh_quat[0])
+    R, p = R.reshape(3, 3), model.mesh_pos[0]  # the compiled mesh frame in the scaled file's: v = R v_mesh + p
+    # MuJoCo multiplies a file's vertices and normals by the scale as it reads them, so divide it out
+    normals = (N @ R.T) / scale
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)
+    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in (P @ R.T + p) / scale]
+    lines += [f"vn {x:.9g} {y:.9g} {z:.9g}" for x, y, z in normals]
+    if UV is None:
+        lines += [f"f {a + 1}//{na + 1} {b + 1}//{nb + 1} {c + 1}//{nc + 1}" for (a, b, c), (na, nb, nc) in zip(Fs, NF)]
+    else:
+        lines += [f"vt {u:.9g} {1.0 - v:.9g}" for u, v in UV]  # MuJoCo flips an OBJ's v as it reads it
+        lines += [" ".join(["f"] + [f"{v + 1}/{t + 1}/{n + 1}" for v, t, n in zip(*corners)]) for corners in zip(Fs, UVF, NF)]
+    partial = obj.with_name(f".{obj.stem}.{os.getpid()}.obj")
+    partial.write_text("\n".join(lines) + "\n")
+    os.replace(partial, obj)
+
+
+def with_simplified_visual_meshes(xml: str, max_triangles: int) -> str:
+    """MJCF text ``xml`` with each visual-only mesh (a mesh every referring geom of which has explicit
+    ``contype="0" conaffinity="0"``) read from ``simplified_mesh_file`` instead of its own file. Meshes
+    with relative paths or a reference frame, colliding or otherwise used meshes and small ones are
+    left alone."""
+    root = ElementTree.fromstring(xml)
+    asset = root.find("asset")
+    if asset is None:
+        return xml
+    drawn, other = set(), set()
+    for element in root.iter():
+        if (name := element.get("mesh")) is not None:
+            visual = element.tag == "geom" and element.get("contype") == "0" and element.get("conaffinity") == "0"
+            (drawn if visual else other).add(name)
+    changed = False
+    for mesh in asset.iter("mesh"):
+        file = mesh.get("file")
+        if mesh.get("name") in drawn - other and file and os.path.isabs(file) and mesh.get("refpos") is None and mesh.get("refquat") is None:
+            scale = tuple(float(v) for v in mesh.get("scale", "1 1 1").split())
+            if (simplified := simplified_mesh_file(Path(file), scale, max_triangles)) is not None:
+                mesh.set("file", str(simplified))
+                mesh.attrib.pop("content_type", None)  # robosuite names an STL source's type; the copy is OBJ
+                changed = True
+    return ElementTree.tostring(root, encoding="unicode") if changed else xml
+
+
 def simplify_visual_meshes(model: mujoco.MjModel, max_triangles: int) -> int:
     """Simplify, in place, every visual-only mesh of ``model`` with more than ``max_triangles`` faces
     (to that many, or as close as the mesh's borders and texture seams allow).
     A mesh whose simplified arrays would not fit its slots in the model is left as it is, and so is a
-    mesh this function already simplified to that budget. Results are cached per mesh content, in the
+    mesh this function already simplified to that budget or one read from ``simplified_mesh_file``. Results are cached per mesh content, in the
     process (a rebuilt scene, LIBERO's hard reset, pays nothing) and on disk (the project's cache
     folder: a new process loads them, about 2 s saved on a LIBERO scene's first render). Returns the
     number of triangles removed."""
     removed = 0
     for i in visual_only_meshes(model):
         nf = int(model.mesh_facenum[i])
-        if nf <= max_triangles:
+        if nf <= max_triangles or from_simplified_file(model, i):
             continue
         parts = _mesh_parts(model, i)
         digest = _digest(parts)

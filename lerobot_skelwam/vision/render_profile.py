@@ -5,8 +5,9 @@
   ``max_texture_size`` pixels a side. Software GL (OSMesa) pays per triangle, so a render of a LIBERO
   scene costs about a tenth, at about 3 grey levels of mean change; the smaller textures make a new
   renderer (every LIBERO hard reset builds one) about 3x cheaper to set up. LIBERO-Cross10 compiles
-  its scenes from texture files already shrunk this way (``libero_assets_with_small_textures``), so
-  the simulated model holds a ninth of the texture memory and renders the same images.
+  its scenes from texture files already shrunk this way (``libero_assets_with_small_textures``) and
+  from visual meshes already simplified (``prepare_xml``), so the simulated model holds a ninth of
+  the texture memory and a third of the mesh memory and renders the same images.
 - ``libero``: exactly as LIBERO renders (its model's MSAA, reflections, full meshes), for policies
   trained on LIBERO's own data.
 
@@ -27,7 +28,7 @@ import numpy as np
 
 from ..dataset_metadata import RENDER_PROFILE_KEY, read_dataset_metadata
 from ..exceptions import SkelWAMError
-from .mesh_simplification import simplify_visual_meshes
+from .mesh_simplification import simplify_visual_meshes, with_simplified_visual_meshes
 
 DEFAULT_RENDER_PROFILE = "fast"
 
@@ -62,6 +63,14 @@ class RenderProfile:
             simplify_visual_meshes(model, self.max_mesh_triangles)
         if self.max_texture_size is not None:
             downsample_textures(model, self.max_texture_size)
+
+    def prepare_xml(self, xml: str) -> str:
+        """The MJCF text ``xml`` of a model to compile for this profile: its visual-only meshes read from
+        simplified copies (``with_simplified_visual_meshes``), so the compiled model never holds the
+        full meshes; ``prepare`` then finds them simplified. Unchanged where the profile keeps meshes."""
+        if self.max_mesh_triangles is None:
+            return xml
+        return with_simplified_visual_meshes(xml, self.max_mesh_triangles)
 
     def configure(self, scene: mujoco.MjvScene) -> None:
         """Set the profile's render flags on ``scene`` (once, where the renderer is made)."""

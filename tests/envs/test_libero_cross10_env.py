@@ -14,6 +14,8 @@ from lerobot_skelwam.envs.libero_cross10 import ASSET_CACHE_MB, LiberoCross10Env
 from lerobot_skelwam.envs.libero_robots import initial_configuration, panda_initial_tcp, panda_tcp
 from lerobot_skelwam.envs.libero_scene import RobotBlock, panda_arm_joints
 from lerobot_skelwam.envs.robosuite_models import Pose, mount_transform
+from lerobot_skelwam.vision.mesh_simplification import from_simplified_file, visual_only_meshes
+from lerobot_skelwam.vision.render_profile import render_profile
 
 HOLD_STEPS = 20  # 1 s at 20 Hz
 
@@ -262,15 +264,21 @@ def test_a_hard_reset_releases_the_old_scenes_renderer_before_it_compiles_the_ne
     assert after.shape == before.shape
 
 
-def test_mujocos_asset_cache_stays_within_its_limit_across_hard_resets(ur5e_goal_8):
-    """The env holds MuJoCo's asset cache (500 MiB by default; a LIBERO scene's decoded files took
-    170-270 MB of it) to ``ASSET_CACHE_MB``, and the cache still serves the scene's files."""
+def test_a_rebuilt_scene_holds_only_simplified_visual_meshes_and_the_asset_cache_stays_small(ur5e_goal_8):
+    """Under the ``fast`` profile a hard reset compiles the scene from simplified mesh files: the compiled
+    model's mesh arrays are as long as what it draws (simplifying in place left them full length, 0.6M
+    vertices for this cell), each visual-only mesh is within the budget or came from such a file, and
+    MuJoCo's asset cache (500 MiB by default, 170-270 MB of a LIBERO scene's files) stays within
+    ``ASSET_CACHE_MB``."""
     env = ur5e_goal_8
     env.reset()
     env.reset(options={"trial": env.current_trial})
-    cache, limit = mujoco.mj_getCache(), ASSET_CACHE_MB * 10**6
-    assert mujoco.mj_getCacheCapacity(cache) <= limit
-    assert limit / 2 < mujoco.mj_getCacheSize(cache) <= limit
+    model, budget = env.sim.model._model, render_profile(env.render_profile).max_mesh_triangles
+    assert model.nmeshvert == model.mesh_vertnum.sum() < 100_000
+    assert all(model.mesh_facenum[i] <= budget or from_simplified_file(model, i) for i in visual_only_meshes(model))
+    cache = mujoco.mj_getCache()
+    assert mujoco.mj_getCacheCapacity(cache) <= ASSET_CACHE_MB * 10**6
+    assert 0 < mujoco.mj_getCacheSize(cache) <= ASSET_CACHE_MB * 10**6
 
 
 def test_a_seeded_reset_is_reproducible_and_new_seeds_keep_the_paired_order(ur5e_goal_8):

@@ -1,8 +1,9 @@
-"""Visual-mesh simplification of a compiled model (the ``fast`` render profile's meshes): a textured
-UV sphere keeps its shape, outward normals and texture parametrisation; colliding meshes and the
-simulated model are left alone."""
+"""Visual-mesh simplification (the ``fast`` render profile's meshes), of a compiled model or before the
+compile as mesh files: a textured UV sphere keeps its shape, outward normals and texture
+parametrisation; colliding meshes and the simulated model are left alone."""
 
 import copy
+from xml.etree import ElementTree
 
 import mujoco
 import numpy as np
@@ -94,3 +95,53 @@ def test_a_new_process_reads_the_simplified_meshes_another_one_wrote(tmp_path, m
     assert simplify_visual_meshes(second, max_triangles=800) == removed
     for name in ("mesh_vert", "mesh_face", "mesh_normal", "mesh_facenormal", "mesh_texcoord", "mesh_facetexcoord", "mesh_facenum"):
         assert np.array_equal(getattr(first, name), getattr(second, name)), name
+
+
+def _world_corners(model: mujoco.MjModel, geom: int) -> dict[str, np.ndarray]:
+    """Geom ``geom``'s mesh per face corner in the world frame: positions (m), normals, texture coordinates."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    i = model.geom_dataid[geom]
+    fa, nf = model.mesh_faceadr[i], model.mesh_facenum[i]
+    R, p = data.geom_xmat[geom].reshape(3, 3), data.geom_xpos[geom]
+    verts = model.mesh_vert[model.mesh_vertadr[i] :][: model.mesh_vertnum[i]].astype(np.float64) @ R.T + p
+    normals = model.mesh_normal[model.mesh_normaladr[i] :][: model.mesh_normalnum[i]] @ R.T
+    uv = model.mesh_texcoord[model.mesh_texcoordadr[i] :][: model.mesh_texcoordnum[i]]
+    return {"position": verts[model.mesh_face[fa : fa + nf]], "normal": normals[model.mesh_facenormal[fa : fa + nf]],
+            "uv": uv[model.mesh_facetexcoord[fa : fa + nf]]}
+
+
+def test_a_scene_compiled_from_simplified_mesh_files_draws_what_simplifying_it_in_place_draws(tmp_path, monkeypatch):
+    """``with_simplified_visual_meshes`` points a visual-only mesh (non-uniformly scaled) at a simplified
+    OBJ copy: compiled, its faces lie where ``simplify_visual_meshes`` puts them in the model compiled
+    from the original (same normals and texture coordinates); the colliding mesh of the same file, the
+    masses and the inertias are the original's; the in-place pass then finds nothing left to do."""
+    monkeypatch.setenv("SKELWAM_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(mesh_simplification, "_SIMPLIFIED", {})
+    monkeypatch.setattr(mesh_simplification, "_FILES", {})
+    verts, uv = _uv_sphere()
+    source = tmp_path / "sphere.obj"
+    faces = "\n".join(f"f {3 * k + 1}/{3 * k + 1} {3 * k + 2}/{3 * k + 2} {3 * k + 3}/{3 * k + 3}" for k in range(len(verts) // 3))
+    source.write_text("\n".join([*(f"v {x} {y} {z}" for x, y, z in verts), *(f"vt {u} {v}" for u, v in uv), faces]) + "\n")
+    xml = f"""<mujoco><compiler inertiagrouprange="0 0"/>
+      <asset><mesh name="visual" file="{source}" scale="0.3 0.2 0.25"/><mesh name="collision" file="{source}" scale="0.3 0.2 0.25"/></asset>
+      <worldbody><body name="ball" pos="0.1 0.2 0.3" quat="0.9 0.1 0.3 0.2"><freejoint/>
+        <geom name="drawn" type="mesh" mesh="visual" contype="0" conaffinity="0" group="1" pos="0.01 0 0.02"/>
+        <geom name="solid" type="mesh" mesh="collision" group="0"/></body></worldbody></mujoco>"""
+    rewritten = mesh_simplification.with_simplified_visual_meshes(xml, max_triangles=800)
+    files = {m.get("name"): m.get("file") for m in ElementTree.fromstring(rewritten).iter("mesh")}
+    assert files["collision"] == str(source) and files["visual"] != str(source) and files["visual"].endswith(".obj")
+
+    in_place = mujoco.MjModel.from_xml_string(xml)
+    removed = simplify_visual_meshes(in_place, max_triangles=800)
+    from_files = mujoco.MjModel.from_xml_string(rewritten)
+    assert removed > 0 and simplify_visual_meshes(from_files, max_triangles=800) == 0
+    drawn, solid = in_place.geom("drawn").id, in_place.geom("solid").id
+    assert from_files.mesh_facenum[from_files.geom_dataid[drawn]] == in_place.mesh_facenum[in_place.geom_dataid[drawn]] < len(verts) // 3
+    a, b = _world_corners(in_place, drawn), _world_corners(from_files, drawn)
+    assert np.abs(a["position"] - b["position"]).max() < 1e-6
+    assert np.abs(a["normal"] - b["normal"]).max() < 1e-5
+    assert np.abs(a["uv"] - b["uv"]).max() < 1e-6
+    assert np.array_equal(_world_corners(in_place, solid)["position"], _world_corners(from_files, solid)["position"])
+    for name in ("body_mass", "body_inertia", "body_ipos", "body_iquat"):
+        assert np.array_equal(getattr(in_place, name), getattr(from_files, name)), name
