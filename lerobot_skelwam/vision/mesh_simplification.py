@@ -244,10 +244,10 @@ def simplify_visual_meshes(model: mujoco.MjModel, max_triangles: int) -> int:
     """Simplify, in place, every visual-only mesh of ``model`` with more than ``max_triangles`` faces
     (to that many, or as close as the mesh's borders and texture seams allow).
     A mesh whose simplified arrays would not fit its slots in the model is left as it is, and so is a
-    mesh this function already simplified to that budget or one read from ``simplified_mesh_file``. Results are cached per mesh content, in the
-    process (a rebuilt scene, LIBERO's hard reset, pays nothing) and on disk (the project's cache
-    folder: a new process loads them, about 2 s saved on a LIBERO scene's first render). Returns the
-    number of triangles removed."""
+    mesh this function already simplified to that budget or one read from ``simplified_mesh_file``.
+    Results are cached per mesh content, in the process (a rebuilt scene, LIBERO's hard reset, pays
+    nothing) and on disk (the project's cache folder: a new process loads them, about 2 s saved on a
+    LIBERO scene's first render). Returns the number of triangles removed."""
     removed = 0
     for i in visual_only_meshes(model):
         nf = int(model.mesh_facenum[i])
