@@ -6,7 +6,8 @@ protocol's projected wall time on one 16-core machine and on one 8-GPU node.
 
 1. Where a worker's memory goes: the resident set after each stage of building one env, in a fresh
    process (imports, the embodiments, the start IK, LIBERO's env, its resets, a step), and how much of
-   it is private and how much shared libraries' file pages (mapped once for all workers of a machine).
+   it is private and how much shared libraries' file pages (mapped once for all workers of a machine),
+   and the peak so far.
 2. A unit's cost on one core, two ways: a ``lerobot-eval`` process a unit (the threaded runner), and
    one worker that keeps its policy (``cross10_ray.UnitEvaluator``, what a Ray worker runs). From a
    1-episode and an ``--episodes`` unit the per-unit overhead (process start-up and policy load, or
@@ -40,15 +41,16 @@ TRIVIAL_POLICY = ["--policy.type=act", "--policy.push_to_hub=false", "--policy.p
 PROTOCOL_UNITS, PROTOCOL_TRIALS = 100, 10  # the paper's 1,000 episodes per method: 10 targets x 10 tasks, 10 trials a cell
 
 
-def _resident_mb() -> tuple[float, float, float]:
-    """This process's resident set (MB): all of it, its private (anonymous) pages, and its file pages
-    (shared libraries' code and data, which every worker on a machine maps from the same files)."""
+def _resident_mb() -> tuple[float, float, float, float]:
+    """This process's resident set (MB): all of it, its private (anonymous) pages, its file pages
+    (shared libraries' code and data, which every worker on a machine maps from the same files), and
+    its peak so far (the high-water mark)."""
     with open("/proc/self/status") as f:
-        kb = {k: int(v.split()[0]) for k, v in (line.split(":", 1) for line in f) if k in ("VmRSS", "RssAnon", "RssFile")}
-    return kb["VmRSS"] / 1024, kb["RssAnon"] / 1024, kb["RssFile"] / 1024
+        kb = {k: int(v.split()[0]) for k, v in (line.split(":", 1) for line in f) if k in ("VmRSS", "RssAnon", "RssFile", "VmHWM")}
+    return kb["VmRSS"] / 1024, kb["RssAnon"] / 1024, kb["RssFile"] / 1024, kb["VmHWM"] / 1024
 
 
-def memory_stages(robot: str, task: str, action_type: str, size: int) -> list[tuple[str, tuple[float, float, float]]]:
+def memory_stages(robot: str, task: str, action_type: str, size: int) -> list[tuple[str, tuple[float, float, float, float]]]:
     """``_resident_mb()`` after each stage of building and running one env in this process."""
     stages = [("python", _resident_mb())]
     import torch  # noqa: F401
@@ -148,10 +150,10 @@ def main() -> None:
     action_type = "skeleton" if config["type"] == "skelwam" else "eef"
     if args.memory_only:
         print(f"memory of one eval worker, stage by stage ({args.robot}, {args.task}, {action_type}, {args.size} px):")
-        print(f"  {'stage':45s} {'resident MB':>18s} {'private':>8s} {'file pages':>10s}")
+        print(f"  {'stage':45s} {'resident MB':>18s} {'private':>8s} {'file pages':>10s} {'peak so far':>11s}")
         before = 0.0
-        for stage, (mb, private, files) in memory_stages(args.robot, args.task, action_type, args.size):
-            print(f"  {stage:45s} {mb:7.0f} MB (+{mb - before:4.0f}) {private:8.0f} {files:10.0f}", flush=True)
+        for stage, (mb, private, files, peak) in memory_stages(args.robot, args.task, action_type, args.size):
+            print(f"  {stage:45s} {mb:7.0f} MB (+{mb - before:4.0f}) {private:8.0f} {files:10.0f} {peak:11.0f}", flush=True)
             before = mb
         return
     subprocess.run([sys.executable, __file__, "--memory-only", *sys.argv[1:]], check=True)  # a process of its own

@@ -7,7 +7,10 @@ Scenes: paired trial j loads LIBERO init state j. The Panda starts from it whole
 as in LeRobot's ``libero`` env; a target arm takes its objects and starts with its TCP where the
 Panda's TCP is (``libero_robots.start_configuration``). Fixtures are placed as LIBERO places them
 after ``env.seed(seed)`` with the reset's ``seed`` (default ``SCENE_SEED + j``), the same for every arm
-(``libero_scene``). A reset with a seed the env has seen repeats that trial (``_take_trial``).
+(``libero_scene``), and as at an env's first reset: LIBERO's hard reset adds a sampler for each
+articulated fixture to those of all earlier scenes, so in LeRobot's ``libero`` env ``cross_long_8``'s
+stove moves with the number of resets before; here it does not (``_reset_sim``). A reset with a seed
+the env has seen repeats that trial (``_take_trial``).
 
 Action interfaces (``action_type``):
 - ``native``: arm coordinates (dof: joints, PCC parameters for the continuum arm) then the jaw
@@ -46,6 +49,7 @@ import functools
 import gc
 import hashlib
 import json
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -89,6 +93,7 @@ JOINT_KP = 1000.0  # joint-position controller stiffness (robosuite scales it by
 SCENES = ("init_state", "sampled")  # where a reset's objects come from (see LiberoCross10Env)
 SCENE_SEED = 0  # fixture seed of paired trial 0 when reset is given none; trial j uses SCENE_SEED + j
 ASSET_CACHE_MB = 128  # MuJoCo's asset cache per process (see _limit_asset_cache)
+_TASK_MAPPING_LOCK = threading.Lock()  # LIBERO's problem classes are swapped while an env is built
 _IDENTITY_SCALE = 100.0  # controller input/output range: deltas pass through unscaled
 _PREFIX = "robot0_"
 _DUMMY_ACTION = np.array([0, 0, 0, 0, 0, 0, GRIPPER_OPEN])  # LeRobot's get_libero_dummy_action
@@ -140,6 +145,48 @@ def _limit_asset_cache() -> None:
     capacity = min(mujoco.mj_getCacheCapacity(cache), ASSET_CACHE_MB * 10**6)
     mujoco.mj_clearCache(cache)
     mujoco.mj_setCacheCapacity(cache, capacity)
+
+
+@functools.cache
+def _with_xml_hook(problem_class: type) -> type:
+    """LIBERO problem class ``problem_class`` taking ``xml_processor`` (robosuite's XML hook, MJCF text ->
+    MJCF text) as an argument, so that every scene it compiles goes through it, the one compiled while
+    the env is built included: robosuite's ``set_xml_processor`` can only be called on a built env,
+    after that first compile (which, from the full meshes, was a worker's peak: docs/scale.md)."""
+
+    def __init__(self, *args, xml_processor=None, **kwargs):
+        self._first_xml_processor = xml_processor
+        problem_class.__init__(self, *args, **kwargs)
+
+    def _initialize_sim(self, xml_string=None):
+        if self._xml_processor is None:  # robosuite's __init__ resets it before the first compile
+            self.set_xml_processor(self._first_xml_processor)
+        problem_class._initialize_sim(self, xml_string)
+
+    # the same name: LIBERO checks the BDDL's problem name against it
+    hooked = type(problem_class.__name__, (problem_class,), {"__init__": __init__, "_initialize_sim": _initialize_sim})
+    from robosuite.environments.base import REGISTERED_ENVS
+
+    REGISTERED_ENVS[problem_class.__name__] = problem_class  # robosuite's metaclass registered the subclass by that name
+    return hooked
+
+
+@contextlib.contextmanager
+def _problem_class_with_xml_hook(bddl_file: str):
+    """While LIBERO builds the env of ``bddl_file`` (``ControlEnv``, which takes the problem class from
+    ``TASK_MAPPING`` by the BDDL's problem name): that class is ``_with_xml_hook``'s (one build at a
+    time, so that threads building envs each restore LIBERO's own class)."""
+    from libero.libero.envs.bddl_base_domain import TASK_MAPPING
+    from libero.libero.envs.bddl_utils import get_problem_info
+
+    name = get_problem_info(bddl_file)["problem_name"]
+    with _TASK_MAPPING_LOCK:
+        problem_class = TASK_MAPPING[name]
+        TASK_MAPPING[name] = _with_xml_hook(problem_class)
+        try:
+            yield
+        finally:
+            TASK_MAPPING[name] = problem_class
 
 
 def _robosuite_render_option() -> mujoco.MjvOption:
@@ -251,28 +298,24 @@ class LiberoCross10Env(gym.Env):
         profile = get_render_profile(self.render_profile)
         use_libero_assets(profile.max_texture_size)
         key = "Panda" if self.is_source else register_libero_robot(self.robot)
+        # the asset cache lets go of what was compiled before (the robot models' full meshes, which no scene reads)
+        mujoco.mj_clearCache(mujoco.mj_getCache())
         # LIBERO's OffScreenRenderEnv with robosuite's own offscreen context left out: SceneViews
         # renders every image, and building that unused context cost ~1 s per scene build
-        env = ControlEnv(
-            has_renderer=False,
-            has_offscreen_renderer=False,
-            bddl_file_name=self._bddl,
-            robots=[key],
-            controller="OSC_POSE" if self.osc else "JOINT_POSITION",
-            camera_heights=self.observation_height,
-            camera_widths=self.observation_width,
-            use_camera_obs=False,  # SceneViews renders every image
-            control_freq=self.control_freq,
-            hard_reset=self.hard_reset,
-        )
-        # every scene compiled from here on reads the profile's simplified meshes; the one LIBERO compiled
-        # above from the full meshes is rebuilt so (when resets are hard, the first reset rebuilds it),
-        # and MuJoCo's asset cache lets go of those meshes, which no later compile reads
-        env.env.set_xml_processor(profile.prepare_xml)
-        if profile.max_mesh_triangles is not None:
-            if not self.hard_reset:
-                env.env.reset_from_xml_string(env.env.model.get_xml())
-            mujoco.mj_clearCache(mujoco.mj_getCache())
+        with _problem_class_with_xml_hook(self._bddl):
+            env = ControlEnv(
+                has_renderer=False,
+                has_offscreen_renderer=False,
+                bddl_file_name=self._bddl,
+                robots=[key],
+                controller="OSC_POSE" if self.osc else "JOINT_POSITION",
+                camera_heights=self.observation_height,
+                camera_widths=self.observation_width,
+                use_camera_obs=False,  # SceneViews renders every image
+                control_freq=self.control_freq,
+                hard_reset=self.hard_reset,
+                xml_processor=profile.prepare_xml,  # every scene, the first one too, from the profile's meshes
+            )
         # the robot's controller and initial joints: in robot_configs, from which a hard reset rebuilds the
         # robot, and on the robot built already, whose every reset loads its controller anew (no rebuild here)
         robot_config, robot = env.env.robot_configs[0], env.env.robots[0]
@@ -296,9 +339,13 @@ class LiberoCross10Env(gym.Env):
         """LIBERO's reset, which builds the robot's controller anew (on a target arm one that cancels
         the arm's own joint damping and friction: ``compensate_joint_dynamics``). A hard reset compiles
         a new scene; the old scene's renderer (which holds its model) goes first, so that a process
-        never holds two scenes' models."""
+        never holds two scenes' models. LIBERO appends the new scene's articulated-fixture samplers
+        (a stove's knob in ``cross_long_8``) to those of every scene before and draws from them all, so
+        a seed's fixture layout moved with each hard reset; the list is emptied first, and a seed gives
+        one layout, the one LIBERO gives it at an env's first reset (with or without hard resets)."""
         if self.hard_reset:
             self._close_views()
+            self.scene.object_property_initializers.clear()
         use_libero_assets(get_render_profile(self.render_profile).max_texture_size)  # the scene is built anew from them
         self._env.reset()
         if not self.is_source:

@@ -214,6 +214,29 @@ def _write_simplified_file(source: Path, scale: np.ndarray, max_triangles: int, 
     os.replace(partial, obj)
 
 
+def _mesh_users(root: ElementTree.Element) -> tuple[set[str], set[str]]:
+    """Names of the meshes that MJCF tree ``root`` draws only with explicitly non-colliding geoms
+    (``contype="0" conaffinity="0"``), and of those any other element names (a colliding geom, a default)."""
+    drawn, other = set(), set()
+    for element in root.iter():
+        if (name := element.get("mesh")) is not None:
+            visual = element.tag == "geom" and element.get("contype") == "0" and element.get("conaffinity") == "0"
+            (drawn if visual else other).add(name)
+    return drawn - other, other
+
+
+def without_unused_meshes(xml: str) -> str:
+    """MJCF text ``xml`` without the named meshes nothing names (MuJoCo reads and compiles them all the same:
+    LIBERO's floor arena declares a 181k-vertex living-room mesh whose geom is commented out)."""
+    root = ElementTree.fromstring(xml)
+    used = set().union(*_mesh_users(root))
+    unused = [(asset, mesh) for asset in root.iter("asset") for mesh in asset.findall("mesh")
+              if mesh.get("name") is not None and mesh.get("name") not in used]
+    for asset, mesh in unused:
+        asset.remove(mesh)
+    return ElementTree.tostring(root, encoding="unicode") if unused else xml
+
+
 def with_simplified_visual_meshes(xml: str, max_triangles: int) -> str:
     """MJCF text ``xml`` with each visual-only mesh (a mesh every referring geom of which has explicit
     ``contype="0" conaffinity="0"``) read from ``simplified_mesh_file`` instead of its own file. Meshes
@@ -223,15 +246,11 @@ def with_simplified_visual_meshes(xml: str, max_triangles: int) -> str:
     asset = root.find("asset")
     if asset is None:
         return xml
-    drawn, other = set(), set()
-    for element in root.iter():
-        if (name := element.get("mesh")) is not None:
-            visual = element.tag == "geom" and element.get("contype") == "0" and element.get("conaffinity") == "0"
-            (drawn if visual else other).add(name)
+    visual_only, _ = _mesh_users(root)
     changed = False
     for mesh in asset.iter("mesh"):
         file = mesh.get("file")
-        if mesh.get("name") in drawn - other and file and os.path.isabs(file) and mesh.get("refpos") is None and mesh.get("refquat") is None:
+        if mesh.get("name") in visual_only and file and os.path.isabs(file) and mesh.get("refpos") is None and mesh.get("refquat") is None:
             scale = tuple(float(v) for v in mesh.get("scale", "1 1 1").split())
             if (simplified := simplified_mesh_file(Path(file), scale, max_triangles)) is not None:
                 mesh.set("file", str(simplified))

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..dataset_metadata import RENDER_PROFILE_KEY, read_dataset_metadata
 from ..exceptions import SkelWAMError
-from .mesh_simplification import simplify_visual_meshes, with_simplified_visual_meshes
+from .mesh_simplification import simplify_visual_meshes, with_simplified_visual_meshes, without_unused_meshes
 
 DEFAULT_RENDER_PROFILE = "fast"
 
@@ -65,9 +65,11 @@ class RenderProfile:
             downsample_textures(model, self.max_texture_size)
 
     def prepare_xml(self, xml: str) -> str:
-        """The MJCF text ``xml`` of a model to compile for this profile: its visual-only meshes read from
-        simplified copies (``with_simplified_visual_meshes``), so the compiled model never holds the
-        full meshes; ``prepare`` then finds them simplified. Unchanged where the profile keeps meshes."""
+        """The MJCF text ``xml`` of a model to compile for this profile: without the meshes nothing uses
+        (any profile: no pixel and no state depends on them), and its visual-only meshes read from
+        simplified copies (``with_simplified_visual_meshes``) where the profile simplifies meshes, so
+        the compiled model never holds the full meshes; ``prepare`` then finds them simplified."""
+        xml = without_unused_meshes(xml)
         if self.max_mesh_triangles is None:
             return xml
         return with_simplified_visual_meshes(xml, self.max_mesh_triangles)

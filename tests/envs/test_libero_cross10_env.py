@@ -264,18 +264,34 @@ def test_a_hard_reset_releases_the_old_scenes_renderer_before_it_compiles_the_ne
     assert after.shape == before.shape
 
 
-def test_a_rebuilt_scene_holds_only_simplified_visual_meshes_and_the_asset_cache_stays_small(ur5e_goal_8):
-    """Under the ``fast`` profile a hard reset compiles the scene from simplified mesh files: the compiled
-    model's mesh arrays are as long as what it draws (simplifying in place left them full length, 0.6M
-    vertices for this cell), each visual-only mesh is within the budget or came from such a file, and
-    MuJoCo's asset cache (500 MiB by default, 170-270 MB of a LIBERO scene's files) stays within
-    ``ASSET_CACHE_MB``."""
-    env = ur5e_goal_8
-    env.reset()
-    env.reset(options={"trial": env.current_trial})
+def _assert_drawn_from_simplified_meshes(env) -> None:
     model, budget = env.sim.model._model, render_profile(env.render_profile).max_mesh_triangles
     assert model.nmeshvert == model.mesh_vertnum.sum() < 100_000
     assert all(model.mesh_facenum[i] <= budget or from_simplified_file(model, i) for i in visual_only_meshes(model))
+
+
+def test_every_scene_holds_only_simplified_visual_meshes_and_the_asset_cache_stays_small(ur5e_goal_8):
+    """Under the ``fast`` profile every scene is compiled from simplified mesh files, the one LIBERO compiles
+    while the env is built (through the problem class's XML hook) as well as each hard reset's: the
+    compiled model's mesh arrays are as long as what it draws (simplifying in place left them full
+    length, 0.6M vertices for this cell), each visual-only mesh is within the budget or came from such
+    a file, and MuJoCo's asset cache (500 MiB by default, 170-270 MB of a LIBERO scene's files) stays
+    within ``ASSET_CACHE_MB``. LIBERO's and robosuite's registries keep their own classes."""
+    from libero.libero.envs.bddl_base_domain import TASK_MAPPING
+    from robosuite.environments.base import REGISTERED_ENVS
+
+    built = _env("ur5e", "cross_goal_8")
+    try:
+        built._ensure_env()
+        _assert_drawn_from_simplified_meshes(built)
+        problem = type(built.scene).__mro__[1]
+        assert TASK_MAPPING[problem.__name__.lower()] is REGISTERED_ENVS[problem.__name__] is problem
+    finally:
+        built.close()
+    env = ur5e_goal_8
+    env.reset()
+    env.reset(options={"trial": env.current_trial})
+    _assert_drawn_from_simplified_meshes(env)
     cache = mujoco.mj_getCache()
     assert mujoco.mj_getCacheCapacity(cache) <= ASSET_CACHE_MB * 10**6
     assert 0 < mujoco.mj_getCacheSize(cache) <= ASSET_CACHE_MB * 10**6
@@ -297,6 +313,23 @@ def test_a_seeded_reset_is_reproducible_and_new_seeds_keep_the_paired_order(ur5e
     assert env.reset()[1]["trial"] == first + 3 and env.reset(options={"trial": 7})[1]["trial"] == 7
     with pytest.raises(ValueError, match="paired-trial index"):
         env.reset(options={"trial": -1})
+
+
+def test_a_seed_gives_one_fixture_layout_with_or_without_hard_resets():
+    """In ``cross_long_8`` LIBERO adds a stove-knob sampler at every hard reset and draws from all of them,
+    which moved the stove with each reset (by 1-2 cm, for the same seed). Now a seed gives one scene:
+    again after other resets, and the same without hard resets (the converters' envs)."""
+    scenes = {}
+    for hard in (True, False):
+        env = _env(SOURCE_EMBODIMENT, "cross_long_8", num_steps_wait=0, hard_reset=hard)
+        try:
+            scenes[hard] = [(env.reset(seed=seed), _object_qpos(env))[1] for seed in (5, 6, 5)]
+        finally:
+            env.close()
+    for first, other, again in scenes.values():
+        assert max(np.abs(again[k] - first[k]).max() for k in first) < 1e-12
+        assert np.abs(other["flat_stove_1_main"] - first["flat_stove_1_main"]).max() > 1e-3  # another seed, another layout
+    assert max(np.abs(scenes[True][0][k] - scenes[False][0][k]).max() for k in scenes[True][0]) < 1e-12
 
 
 def test_skeleton_states_hold_and_move_the_tcp_through_the_decoder():

@@ -63,6 +63,9 @@ def test_reset_matches_lerobot_libero_joints_objects_fixtures_tcp_and_state(pair
 def test_renders_match_lerobot_libero_at_an_identical_state(pair):
     reference, ours, _, _ = pair
     ours.set_sim_state(reference._env.sim.get_state().flatten(), 1.0)
+    # robosuite renders in whichever GL context is current (its MjRenderContext.render does not make its
+    # own current), and ours may be: with another scene's meshes uploaded, its images are another scene's
+    reference._env.sim._render_context_offscreen.gl_ctx.make_current()
     raw = reference._env.env._get_observations(force_update=True)
     images = ours._observation()["pixels"]
     for camera, key in reference.camera_name_mapping.items():

@@ -145,3 +145,26 @@ def test_a_scene_compiled_from_simplified_mesh_files_draws_what_simplifying_it_i
     assert np.array_equal(_world_corners(in_place, solid)["position"], _world_corners(from_files, solid)["position"])
     for name in ("body_mass", "body_inertia", "body_ipos", "body_iquat"):
         assert np.array_equal(getattr(in_place, name), getattr(from_files, name)), name
+
+
+def test_meshes_nothing_names_are_dropped_before_the_compile_and_nothing_else_changes(tmp_path):
+    """``without_unused_meshes`` drops the meshes no element names (as LIBERO's floor arena declares one
+    whose geom is commented out) and keeps those a geom or a default class names: the compiled model
+    holds only the used meshes' vertices, and its bodies, geoms and kept meshes are the original's."""
+    verts, _ = _uv_sphere(8, 16)
+    source = tmp_path / "ball.obj"
+    faces = "\n".join(f"f {3 * k + 1} {3 * k + 2} {3 * k + 3}" for k in range(len(verts) // 3))
+    source.write_text("\n".join([*(f"v {x} {y} {z}" for x, y, z in verts), faces]) + "\n")
+    xml = f"""<mujoco><asset><mesh name="drawn" file="{source}"/><mesh name="by_default" file="{source}" scale="2 2 2"/>
+        <mesh name="unused" file="{source}" scale="3 3 3"/></asset>
+      <default><default class="shell"><geom type="mesh" mesh="by_default"/></default></default>
+      <worldbody><body name="a" pos="0 0 1"><freejoint/><geom type="mesh" mesh="drawn"/><geom class="shell" pos="0 0 0.5"/></body>
+      </worldbody></mujoco>"""
+    kept = mesh_simplification.without_unused_meshes(xml)
+    assert [m.get("name") for m in ElementTree.fromstring(kept).iter("mesh")] == ["drawn", "by_default"]
+    assert mesh_simplification.without_unused_meshes(kept) == kept
+    original, lighter = mujoco.MjModel.from_xml_string(xml), mujoco.MjModel.from_xml_string(kept)
+    assert (original.nmesh, lighter.nmesh) == (3, 2) and lighter.nmeshvert == original.nmeshvert * 2 // 3
+    for name in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "geom_pos", "geom_size", "geom_dataid"):
+        assert np.array_equal(getattr(original, name), getattr(lighter, name)), name
+    assert np.array_equal(original.mesh_vert[: lighter.nmeshvert], lighter.mesh_vert)
