@@ -2,12 +2,13 @@
 protocol's projected wall time on one 16-core machine and on one 8-GPU node.
 
     python benchmarks/bench_scale.py [--policy-path CKPT] [--robot panda] [--task cross_spatial_0] \\
-        [--episodes 4] [--episode-length 0] [--device cpu] [--memory-only]
+        [--episodes 4] [--episode-length 0] [--device cpu] [--memory-only] [--worker-peaks ROBOT:TASK ...]
 
 1. Where a worker's memory goes: the resident set after each stage of building one env, in a fresh
    process (imports, the embodiments, the start IK, LIBERO's env, its resets, a step), and how much of
    it is private and how much shared libraries' file pages (mapped once for all workers of a machine),
-   and the peak so far.
+   and the peak so far. ``--worker-peaks`` gives instead, cell by cell, the peak of a fresh worker that
+   keeps its policy once it has evaluated one trial.
 2. A unit's cost on one core, two ways: a ``lerobot-eval`` process a unit (the threaded runner), and
    one worker that keeps its policy (``cross10_ray.UnitEvaluator``, what a Ray worker runs). From a
    1-episode and an ``--episodes`` unit the per-unit overhead (process start-up and policy load, or
@@ -126,6 +127,19 @@ def unit_cost(eval_args: list[str], robot: str, task: str, episodes: int, out: P
     return figures
 
 
+def worker_peak(eval_args: list[str], robot: str, task: str) -> float:
+    """The peak resident set (MB) of this process once a worker that keeps its policy (``UnitEvaluator``)
+    has evaluated one unit of one trial: its imports, the env and the policy, from a fresh process."""
+    from lerobot_skelwam.envs.cross10_protocol import EvalUnit, unit_eval_args
+    from lerobot_skelwam.envs.cross10_ray import UnitEvaluator
+    from lerobot_skelwam.envs.cross10_tasks import select_tasks
+
+    with tempfile.TemporaryDirectory() as tmp:
+        unit = EvalUnit(robot, select_tasks(task)[0], 0, 1, split=True)
+        UnitEvaluator().evaluate(unit_eval_args(eval_args, unit, Path(tmp) / unit.name))
+    return _resident_mb()[3]
+
+
 def projection(episode_s: float, overhead_s: float, first_unit_s: float, workers: int) -> float:
     """Minutes for the 1,000-episode protocol on ``workers`` workers, every unit a cell of 10 trials: the
     rounds of units, each ``overhead + 10 x episode``, plus one first unit's extra start-up a worker."""
@@ -144,6 +158,9 @@ def main() -> None:
     p.add_argument("--device", default="cpu")
     p.add_argument("--workers-per-gpu", type=int, default=4, help="for the 8-GPU projection (cuda only)")
     p.add_argument("--memory-only", action="store_true")
+    p.add_argument("--worker-peaks", nargs="+", metavar="ROBOT:TASK",
+                   help="only: the peak of a fresh worker evaluating one trial of each cell (each in a process of its own)")
+    p.add_argument("--peak-of", metavar="ROBOT:TASK", help=argparse.SUPPRESS)  # one cell of --worker-peaks
     args = p.parse_args()
 
     config = json.loads((Path(args.policy_path) / "config.json").read_text()) if args.policy_path else {"type": "act"}
@@ -156,7 +173,6 @@ def main() -> None:
             print(f"  {stage:45s} {mb:7.0f} MB (+{mb - before:4.0f}) {private:8.0f} {files:10.0f} {peak:11.0f}", flush=True)
             before = mb
         return
-    subprocess.run([sys.executable, __file__, "--memory-only", *sys.argv[1:]], check=True)  # a process of its own
     policy = [f"--policy.path={args.policy_path}"] if args.policy_path else TRIVIAL_POLICY
     eval_args = [*policy, f"--policy.device={args.device}", f"--env.action_type={action_type}",
                  f"--env.observation_height={args.size}", f"--env.observation_width={args.size}"]
@@ -164,6 +180,19 @@ def main() -> None:
         eval_args.append(f"--env.episode_length={args.episode_length}")
     if config["type"] == "diffusion":  # the baseline reads LIBERO's native views and state
         eval_args.append("--env.observation_mode=native")
+    if args.peak_of:
+        print(f"peak MB: {worker_peak(eval_args, *args.peak_of.split(':'))}")
+        return
+    if args.worker_peaks:
+        others = [a for a in sys.argv[1:] if not a.startswith("--worker-peaks") and a not in args.worker_peaks]
+        print(f"peak of a fresh worker that keeps its policy, one trial ({config['type']}, {args.size} px):")
+        for cell in args.worker_peaks:
+            run = subprocess.run([sys.executable, __file__, *others, "--peak-of", cell], capture_output=True, text=True)
+            if run.returncode:
+                raise SystemExit(f"{cell} failed:\n{run.stderr[-3000:]}")
+            print(f"  {cell:32s} {float(run.stdout.rsplit('peak MB:', 1)[1]):7.0f} MB", flush=True)
+        return
+    subprocess.run([sys.executable, __file__, "--memory-only", *sys.argv[1:]], check=True)  # a process of its own
     with tempfile.TemporaryDirectory() as tmp:
         cost = unit_cost(eval_args, args.robot, args.task, args.episodes, Path(tmp))
     label = "GPU" if args.device.startswith("cuda") else "CPU core"

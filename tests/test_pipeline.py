@@ -27,11 +27,12 @@ ARGS = ["--demos", "2", "--steps-a", "4", "--steps-b", "4", "--batch-size", "2",
 METHODS = ("diffusion", "skelwam", "skelwam_wo_v")
 RANK_PROBE = Path(__file__).parent / "rank_probe"  # sitecustomize.py: each accelerate rank's parameter digests
 LADDER = Path(__file__).resolve().parents[1] / "experiments" / "learning_ladder.py"
-# the small preset (experts, lr 2e-3, schedule) at 2,000 steps, with a 300-step view autoencoder, seed 7: on the
-# first of these demos (151 frames) it passes on an AMD EPYC CPU with the renders before and after the 23rd
-# session's mesh files (steps 149 and 154), where seeds 0-7 pass in only 5 of 8 runs and seed 1 (kept until
-# then) stopped passing (docs/transfer_experiment.md, rung 1); training is deterministic per CPU and per image
-RECIPE = ["--preset", "skelwam_small_stage_b", "--steps", "2000", "--lr", "2e-3", "--seed", "7",
+# the small preset's experts at batch 32 for 1,200 steps (lr 3e-3), with a 300-step view autoencoder, seed 0: on the
+# first of these demos (151 frames) it passes 5 of seeds 0-7 on an AMD EPYC CPU, with the renders before and after
+# the 23rd session's mesh files; the preset's own 2,000 steps at batch 16 passed 5 of 8 before and 2 of 7 after, at
+# the same cost (docs/transfer_experiment.md, rung 1). Training is deterministic per CPU and per image, so a seed
+# is a draw on another CPU
+RECIPE = ["--preset", "skelwam_small_stage_b", "--steps", "1200", "--batch-size", "32", "--lr", "3e-3", "--seed", "0",
           "--set", "fitted_autoencoder_steps=300"]
 
 
