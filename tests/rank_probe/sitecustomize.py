@@ -11,6 +11,8 @@ if os.environ.get("SKELWAM_RANK_PROBE"):
 
     import accelerate
 
+    import atexit
+
     _end_training = accelerate.Accelerator.end_training
 
     def _record_then_end(self):
@@ -19,6 +21,9 @@ if os.environ.get("SKELWAM_RANK_PROBE"):
         model = self.unwrap_model(self._models[0])
         params = {n: hashlib.sha256(p.detach().cpu().contiguous().numpy().tobytes()).hexdigest() for n, p in model.named_parameters()}
         (folder / f"rank{self.process_index}.json").write_text(json.dumps({"ranks": self.num_processes, "params": params}))
-        return _end_training(self)
+        # lerobot-train ends training (destroying the gloo process group) while its DDP model still lives; the model's
+        # reducer then frees the destroyed group as train() returns, which deadlocked a rank once in seven CI runs
+        # (~ProcessGroupGloo waiting on a mutex). The group goes at exit instead, after the model.
+        atexit.register(_end_training, self)
 
     accelerate.Accelerator.end_training = _record_then_end
