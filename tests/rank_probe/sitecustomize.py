@@ -1,17 +1,17 @@
 """A test probe, imported at start-up by every Python process that has this folder on PYTHONPATH: with
 ``SKELWAM_RANK_PROBE=<folder>`` set, each rank of an accelerate run writes, as it ends training, the
-sha256 of every parameter of its (unwrapped) model to ``<folder>/rank<i>.json``."""
+sha256 of every parameter of its (unwrapped) model to ``<folder>/rank<i>.json``, and leaves the process
+group to be destroyed at exit, after the DDP model (see ``_record_then_end``)."""
 
 import os
 
 if os.environ.get("SKELWAM_RANK_PROBE"):
+    import atexit
     import hashlib
     import json
     from pathlib import Path
 
     import accelerate
-
-    import atexit
 
     _end_training = accelerate.Accelerator.end_training
 
