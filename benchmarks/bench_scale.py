@@ -8,7 +8,7 @@ protocol's projected wall time on one 16-core machine and on one 8-GPU node.
    process (imports, the embodiments, the start IK, LIBERO's env, its resets, a step), and how much of
    it is private and how much shared libraries' file pages (mapped once for all workers of a machine),
    and the peak so far. ``--worker-peaks`` gives instead, cell by cell, the peak of a fresh worker that
-   keeps its policy once it has evaluated one trial.
+   keeps its policy once it has evaluated two units of one trial.
 2. A unit's cost on one core, two ways: a ``lerobot-eval`` process a unit (the threaded runner), and
    one worker that keeps its policy (``cross10_ray.UnitEvaluator``, what a Ray worker runs). From a
    1-episode and an ``--episodes`` unit the per-unit overhead (process start-up and policy load, or
@@ -21,7 +21,9 @@ protocol's projected wall time on one 16-core machine and on one 8-GPU node.
 
 Without ``--policy-path`` the policy is a tiny random ACT (the env's cost alone, nearly); with a
 checkpoint it is that policy, evaluated as the protocol evaluates it (SkelWAM: ``--env.action_type=skeleton``).
-GPU figures are labelled as such and come only from ``--device cuda``.
+GPU figures are labelled as such and come only from ``--device cuda``. Every figure is of a worker with the
+allocator settings that ``skelwam-cross10 run`` gives its workers (``jobs.WORKER_MALLOC``), unless
+``--glibc-malloc-defaults``.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import resource
 import subprocess
 import sys
@@ -49,6 +52,38 @@ def _resident_mb() -> tuple[float, float, float, float]:
     with open("/proc/self/status") as f:
         kb = {k: int(v.split()[0]) for k, v in (line.split(":", 1) for line in f) if k in ("VmRSS", "RssAnon", "RssFile", "VmHWM")}
     return kb["VmRSS"] / 1024, kb["RssAnon"] / 1024, kb["RssFile"] / 1024, kb["VmHWM"] / 1024
+
+
+_LOAD_ALONE = """
+import ctypes, sys
+def resident():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024
+before, pending = resident(), sys.argv[1:]
+while pending:  # a library whose dependencies are not loaded yet is tried again after the others
+    failed = []
+    for path in pending:
+        try:
+            ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
+        except OSError:
+            failed.append(path)
+    if len(failed) == len(pending):
+        raise SystemExit(f"cannot load {failed}")
+    pending = failed
+print(resident() - before)
+"""
+
+
+def cuda_libraries_mb() -> tuple[int, float]:
+    """How many NVIDIA libraries ``import torch`` maps (PyPI's Linux wheel carries CUDA; a CPU build of torch
+    has none) and what loading them alone costs in resident MB (their code pages touched and what their
+    initialisers allocate), each in a fresh process. Nothing of theirs runs on a CPU worker."""
+    listing = "import torch; print('\\n'.join(sorted({l.split()[-1] for l in open('/proc/self/maps') if '/nvidia/' in l})))"
+    paths = subprocess.run([sys.executable, "-c", listing], capture_output=True, text=True, check=True).stdout.split()
+    if not paths:
+        return 0, 0.0
+    cost = subprocess.run([sys.executable, "-c", _LOAD_ALONE, *paths], capture_output=True, text=True, check=True)
+    return len(paths), float(cost.stdout)
 
 
 def memory_stages(robot: str, task: str, action_type: str, size: int) -> list[tuple[str, tuple[float, float, float, float]]]:
@@ -129,14 +164,17 @@ def unit_cost(eval_args: list[str], robot: str, task: str, episodes: int, out: P
 
 def worker_peak(eval_args: list[str], robot: str, task: str) -> float:
     """The peak resident set (MB) of this process once a worker that keeps its policy (``UnitEvaluator``)
-    has evaluated one unit of one trial: its imports, the env and the policy, from a fresh process."""
+    has evaluated two units of one trial each, from a fresh process: its imports, the policy, and the
+    second unit's env, built while the policy is held (the first unit builds its env before the policy)."""
     from lerobot_skelwam.envs.cross10_protocol import EvalUnit, unit_eval_args
     from lerobot_skelwam.envs.cross10_ray import UnitEvaluator
     from lerobot_skelwam.envs.cross10_tasks import select_tasks
 
+    worker = UnitEvaluator()
     with tempfile.TemporaryDirectory() as tmp:
-        unit = EvalUnit(robot, select_tasks(task)[0], 0, 1, split=True)
-        UnitEvaluator().evaluate(unit_eval_args(eval_args, unit, Path(tmp) / unit.name))
+        for first in (0, 1):
+            unit = EvalUnit(robot, select_tasks(task)[0], first, 1, split=True)
+            worker.evaluate(unit_eval_args(eval_args, unit, Path(tmp) / unit.name))
     return _resident_mb()[3]
 
 
@@ -159,19 +197,28 @@ def main() -> None:
     p.add_argument("--workers-per-gpu", type=int, default=4, help="for the 8-GPU projection (cuda only)")
     p.add_argument("--memory-only", action="store_true")
     p.add_argument("--worker-peaks", nargs="+", metavar="ROBOT:TASK",
-                   help="only: the peak of a fresh worker evaluating one trial of each cell (each in a process of its own)")
+                   help="only: the peak of a fresh worker evaluating two trials of each cell, one a unit (each cell in a process of its own)")
     p.add_argument("--peak-of", metavar="ROBOT:TASK", help=argparse.SUPPRESS)  # one cell of --worker-peaks
+    p.add_argument("--glibc-malloc-defaults", action="store_true",
+                   help="measure without the allocator settings the protocol's runners give a worker (jobs.WORKER_MALLOC)")
     args = p.parse_args()
+    from lerobot_skelwam.jobs import worker_malloc_env
+
+    if worker_malloc_env() and not args.glibc_malloc_defaults:  # a worker as the runners start one: glibc reads these at start-up
+        os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, **worker_malloc_env()})
 
     config = json.loads((Path(args.policy_path) / "config.json").read_text()) if args.policy_path else {"type": "act"}
     action_type = "skeleton" if config["type"] == "skelwam" else "eef"
     if args.memory_only:
         print(f"memory of one eval worker, stage by stage ({args.robot}, {args.task}, {action_type}, {args.size} px):")
         print(f"  {'stage':45s} {'resident MB':>18s} {'private':>8s} {'file pages':>10s} {'peak so far':>11s}")
+        count, cuda_mb = cuda_libraries_mb()
         before = 0.0
         for stage, (mb, private, files, peak) in memory_stages(args.robot, args.task, action_type, args.size):
             print(f"  {stage:45s} {mb:7.0f} MB (+{mb - before:4.0f}) {private:8.0f} {files:10.0f} {peak:11.0f}", flush=True)
             before = mb
+        if count:
+            print(f"  torch's {count} CUDA libraries, loaded alone in a fresh process: {cuda_mb:.0f} MB (a CPU build of torch has none)")
         return
     policy = [f"--policy.path={args.policy_path}"] if args.policy_path else TRIVIAL_POLICY
     eval_args = [*policy, f"--policy.device={args.device}", f"--env.action_type={action_type}",
@@ -185,7 +232,7 @@ def main() -> None:
         return
     if args.worker_peaks:
         others = [a for a in sys.argv[1:] if not a.startswith("--worker-peaks") and a not in args.worker_peaks]
-        print(f"peak of a fresh worker that keeps its policy, one trial ({config['type']}, {args.size} px):")
+        print(f"peak of a fresh worker that keeps its policy, two units of one trial ({config['type']}, {args.size} px):")
         for cell in args.worker_peaks:
             run = subprocess.run([sys.executable, __file__, *others, "--peak-of", cell], capture_output=True, text=True)
             if run.returncode:

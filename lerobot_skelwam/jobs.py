@@ -21,6 +21,20 @@ def shared_core_env(env: dict[str, str] | None = None) -> dict[str, str]:
     return {**(os.environ if env is None else env), "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
 
 
+# glibc's allocator in an eval worker: a block of 64 KiB or more gets a mapping of its own, unmapped when freed, and
+# free memory above 1 MiB at the heap's top goes back. With glibc's defaults (a threshold that grows up to 32 MiB)
+# what a LIBERO hard reset frees of the old scene stays with the process, and a fresh worker's peak is 6-75 MB
+# higher (12 cells, docs/scale.md). glibc reads these at a process's start.
+WORKER_MALLOC = {"MALLOC_MMAP_THRESHOLD_": "65536", "MALLOC_TRIM_THRESHOLD_": "1048576"}
+
+
+def worker_malloc_env(env: dict[str, str] | None = None) -> dict[str, str]:
+    """The settings of ``WORKER_MALLOC`` that ``env`` (default: this process's) does not set itself, to
+    add to an eval worker's environment (a user's own values are kept)."""
+    env = os.environ if env is None else env
+    return {k: v for k, v in WORKER_MALLOC.items() if k not in env}
+
+
 def in_parallel(fn: Callable, calls: Iterable[tuple], jobs: int) -> Iterator:
     """``fn(*args)`` for every ``args`` in ``calls``, ``jobs`` at a time, yielded as each finishes;
     the first error cancels the calls not started yet and is raised."""

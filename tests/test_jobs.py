@@ -5,7 +5,7 @@ import threading
 
 import pytest
 
-from lerobot_skelwam.jobs import in_parallel, shared_core_env
+from lerobot_skelwam.jobs import WORKER_MALLOC, in_parallel, shared_core_env, worker_malloc_env
 
 
 def test_jobs_run_at_once_and_an_error_cancels_the_rest(monkeypatch):
@@ -33,3 +33,8 @@ def test_jobs_run_at_once_and_an_error_cancels_the_rest(monkeypatch):
     assert shared_core_env({"A": "1"}) == {"A": "1", "OMP_NUM_THREADS": "1"}
     monkeypatch.setenv("OMP_NUM_THREADS", "3")
     assert shared_core_env()["OMP_NUM_THREADS"] == "3"
+
+
+def test_an_eval_workers_allocator_settings_keep_a_users_own():
+    assert worker_malloc_env({}) == WORKER_MALLOC == {"MALLOC_MMAP_THRESHOLD_": "65536", "MALLOC_TRIM_THRESHOLD_": "1048576"}
+    assert worker_malloc_env({"MALLOC_TRIM_THRESHOLD_": "0", "A": "1"}) == {"MALLOC_MMAP_THRESHOLD_": "65536"}
