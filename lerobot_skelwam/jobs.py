@@ -23,8 +23,8 @@ def shared_core_env(env: dict[str, str] | None = None) -> dict[str, str]:
 
 # glibc's allocator in an eval worker: a block of 64 KiB or more gets a mapping of its own, unmapped when freed, and
 # free memory above 1 MiB at the heap's top goes back. With glibc's defaults (a threshold that grows up to 32 MiB)
-# what a LIBERO hard reset frees of the old scene stays with the process, and a fresh worker's peak is 6-75 MB
-# higher (12 cells, docs/scale.md). glibc reads these at a process's start.
+# what a LIBERO hard reset frees of the old scene stays with the process, and a worker's peak is 4-43 MB higher at
+# its second unit (6-75 MB at its first; 12 cells, docs/scale.md). glibc reads these at a process's start.
 WORKER_MALLOC = {"MALLOC_MMAP_THRESHOLD_": "65536", "MALLOC_TRIM_THRESHOLD_": "1048576"}
 
 
