@@ -204,8 +204,9 @@ def main() -> None:
     args = p.parse_args()
     from lerobot_skelwam.jobs import worker_malloc_env
 
-    if worker_malloc_env() and not args.glibc_malloc_defaults:  # a worker as the runners start one: glibc reads these at start-up
-        os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, **worker_malloc_env()})
+    missing = worker_malloc_env()
+    if missing and not args.glibc_malloc_defaults:  # a worker as the runners start one: glibc reads these at start-up
+        os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, **missing})
 
     config = json.loads((Path(args.policy_path) / "config.json").read_text()) if args.policy_path else {"type": "act"}
     action_type = "skeleton" if config["type"] == "skelwam" else "eef"
