@@ -22,8 +22,9 @@ protocol's projected wall time on one 16-core machine and on one 8-GPU node.
 Without ``--policy-path`` the policy is a tiny random ACT (the env's cost alone, nearly); with a
 checkpoint it is that policy, evaluated as the protocol evaluates it (SkelWAM: ``--env.action_type=skeleton``).
 GPU figures are labelled as such and come only from ``--device cuda``. Every figure is of a worker with the
-allocator settings that ``skelwam-cross10 run`` gives its workers (``jobs.WORKER_MALLOC``), unless
-``--glibc-malloc-defaults``.
+environment that ``skelwam-cross10 run`` gives its workers (``jobs.WORKER_ENV``: glibc's allocator settings, numba
+off), unless ``--no-worker-env``; a setting of it in this process's environment is kept (``NUMBA_DISABLE_JIT=0``
+measures a worker with numba on).
 """
 
 from __future__ import annotations
@@ -199,13 +200,13 @@ def main() -> None:
     p.add_argument("--worker-peaks", nargs="+", metavar="ROBOT:TASK",
                    help="only: the peak of a fresh worker evaluating two trials of each cell, one a unit (each cell in a process of its own)")
     p.add_argument("--peak-of", metavar="ROBOT:TASK", help=argparse.SUPPRESS)  # one cell of --worker-peaks
-    p.add_argument("--glibc-malloc-defaults", action="store_true",
-                   help="measure without the allocator settings the protocol's runners give a worker (jobs.WORKER_MALLOC)")
+    p.add_argument("--no-worker-env", action="store_true",
+                   help="measure without the environment the protocol's runners give a worker (jobs.WORKER_ENV)")
     args = p.parse_args()
-    from lerobot_skelwam.jobs import worker_malloc_env
+    from lerobot_skelwam.jobs import worker_env
 
-    missing = worker_malloc_env()
-    if missing and not args.glibc_malloc_defaults:  # a worker as the runners start one: glibc reads these at start-up
+    missing = worker_env()
+    if missing and not args.no_worker_env:  # a worker as the runners start one: glibc and numba read these at start-up
         os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, **missing})
 
     config = json.loads((Path(args.policy_path) / "config.json").read_text()) if args.policy_path else {"type": "act"}

@@ -21,18 +21,24 @@ def shared_core_env(env: dict[str, str] | None = None) -> dict[str, str]:
     return {**(os.environ if env is None else env), "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
 
 
-# glibc's allocator in an eval worker: a block of 64 KiB or more gets a mapping of its own, unmapped when freed, and
-# free memory above 1 MiB at the heap's top goes back. With glibc's defaults (a threshold that grows up to 32 MiB)
-# what a LIBERO hard reset frees of the old scene stays with the process, and a worker's peak is 4-43 MB higher at
-# its second unit (6-75 MB at its first; 12 cells, docs/scale.md). glibc reads these at a process's start.
-WORKER_MALLOC = {"MALLOC_MMAP_THRESHOLD_": "65536", "MALLOC_TRIM_THRESHOLD_": "1048576"}
+# An eval worker's environment, read at its start:
+# - glibc's allocator: a block of 64 KiB or more gets a mapping of its own, unmapped when freed, and free memory above
+#   1 MiB at the heap's top goes back. With glibc's defaults (a threshold that grows up to 32 MiB) what a LIBERO hard
+#   reset frees of the old scene stays with the process, and a worker's peak is 4-43 MB higher at its second unit
+#   (6-75 MB at its first; 12 cells, docs/scale.md).
+# - numba compiles nothing: robosuite's transform and control utilities (its only user in a worker) run as the Python
+#   they are written in. Compiled, they cost 48-53 MB of a worker's peak in 11 of 12 cells (numba's LLVM and the
+#   code). A target arm's joint-position control does not use them: the same states bit for bit, the same step time.
+#   The Panda's OSC does: its step is ~30% slower, its state 4e-8 rad apart after 40 steps (robosuite's float32
+#   rotations, here and in observations such as the EEF quaternion, round apart by about a float32 ulp).
+WORKER_ENV = {"MALLOC_MMAP_THRESHOLD_": "65536", "MALLOC_TRIM_THRESHOLD_": "1048576", "NUMBA_DISABLE_JIT": "1"}
 
 
-def worker_malloc_env(env: dict[str, str] | None = None) -> dict[str, str]:
-    """The settings of ``WORKER_MALLOC`` that ``env`` (default: this process's) does not set itself, to
-    add to an eval worker's environment (a user's own values are kept)."""
+def worker_env(env: dict[str, str] | None = None) -> dict[str, str]:
+    """The settings of ``WORKER_ENV`` that ``env`` (default: this process's) does not set itself, to add
+    to an eval worker's environment (a user's own values are kept)."""
     env = os.environ if env is None else env
-    return {k: v for k, v in WORKER_MALLOC.items() if k not in env}
+    return {k: v for k, v in WORKER_ENV.items() if k not in env}
 
 
 def in_parallel(fn: Callable, calls: Iterable[tuple], jobs: int) -> Iterator:

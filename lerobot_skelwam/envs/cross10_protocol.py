@@ -41,7 +41,7 @@ from filelock import FileLock
 from tqdm import tqdm
 
 from ..embodiments import load_embodiment, target_embodiment_names
-from ..jobs import child_process, in_parallel, shared_core_env, stop_children_on_signals, worker_malloc_env
+from ..jobs import child_process, in_parallel, shared_core_env, stop_children_on_signals, worker_env
 from .cross10_report import check_method_name, read_results, repair_results, validate_record, write_report
 from .cross10_tasks import TRIALS_PER_TASK, Cross10Task, select_tasks
 
@@ -192,7 +192,7 @@ def run_protocol(method: str, output_dir: str | Path, robots: list[str], tasks: 
 
         run_units_on_ray(method, out, todo, len(units), eval_args, checkpoint, ray, videos)
         return results
-    env = {**(shared_core_env() if jobs > 1 else os.environ), **worker_malloc_env()}
+    env = {**(shared_core_env() if jobs > 1 else os.environ), **worker_env()}
     cli = str(Path(sys.executable).with_name("lerobot-eval"))
 
     def evaluate(unit: EvalUnit) -> tuple[Path, list[dict]]:

@@ -29,7 +29,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..jobs import worker_malloc_env
+from ..jobs import worker_env
 
 UNITS_DIR = "units"  # one records file per finished unit, under units/<method>/
 
@@ -166,7 +166,7 @@ def run_units_on_ray(method: str, out: Path, todo: list, total: int, eval_args: 
         fits.append(free.get("GPU", 0) / options.gpus_per_unit)
     workers = options.workers or max(1, min(len(todo), int(min(fits))))
     worker = ray.remote(num_cpus=options.cpus_per_unit, num_gpus=options.gpus_per_unit, max_restarts=options.retries,
-                        runtime_env={"env_vars": worker_malloc_env()})(UnitEvaluator)
+                        runtime_env={"env_vars": worker_env()})(UnitEvaluator)
     actors = [worker.remote(videos) for _ in range(workers)]
     idle, pending, tries = list(actors), {}, {}
     queue = list(todo)

@@ -16,7 +16,7 @@ from lerobot_skelwam.envs import cross10_protocol
 from lerobot_skelwam.envs.cross10_ray import RayOptions
 from lerobot_skelwam.envs.cross10_report import read_results
 from lerobot_skelwam.envs.cross10_tasks import select_tasks
-from lerobot_skelwam.jobs import WORKER_MALLOC
+from lerobot_skelwam.jobs import WORKER_ENV
 
 from .test_libero_cross10_lerobot_eval import TRIVIAL_POLICY
 
@@ -48,9 +48,9 @@ def test_protocol_runs_cells_resumes_and_reports(tmp_path, monkeypatch):
     monkeypatch.setattr(subprocess, "Popen", lambda *args, **kwargs: envs.append(kwargs["env"]) or popen(*args, **kwargs))
     cross10_protocol.run_protocol("trivial", out, ["ur5e", "kinova_gen3"], "cross_goal_8", 2, EVAL_ARGS, jobs=2)
     monkeypatch.undo()
-    # each lerobot-eval worker gets one intra-op thread and the allocator settings (a user's own values kept)
+    # each lerobot-eval worker gets one intra-op thread and the worker environment (a user's own values kept)
     assert len(envs) == 2 and all(e["OMP_NUM_THREADS"] == os.environ.get("OMP_NUM_THREADS", "1") for e in envs)
-    assert all(e[k] == os.environ.get(k, v) for e in envs for k, v in WORKER_MALLOC.items())
+    assert all(e[k] == os.environ.get(k, v) for e in envs for k, v in WORKER_ENV.items())
     assert len(results.read_text().splitlines()) == 5
     assert sorted((r["robot"], r["trial"]) for r in read_results(results)) == [
         ("kinova_gen3", 0), ("kinova_gen3", 1), ("ur5e", 0), ("ur5e", 1)]
