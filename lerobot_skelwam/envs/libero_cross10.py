@@ -45,6 +45,7 @@ processor turns into the 8-D ``observation.state`` LIBERO-trained policies expec
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import functools
 import gc
 import hashlib
@@ -148,11 +149,30 @@ def _limit_asset_cache() -> None:
 
 
 @functools.cache
+def _mujoco_library() -> ctypes.CDLL | None:
+    """The MuJoCo C library the ``mujoco`` package itself loaded (its wheel bundles it beside the
+    bindings), for a C function the bindings leave out; None if that package holds none."""
+    folder = Path(mujoco.__file__).parent
+    found = sorted(folder.glob("libmujoco.so*")) or sorted(folder.glob("libmujoco*.dylib"))
+    return ctypes.CDLL(str(found[0])) if found else None
+
+
+def _free_last_xml() -> None:
+    """Free the spec MuJoCo keeps of the last XML it loaded (``mj_freeLastXML``; kept for
+    ``mj_saveLastXML``, which nothing here calls, and replaced only at the next load). A LIBERO scene's
+    holds every decoded mesh: 83 MB of a worker for UR10e ``cross_long_8``, held through the scene's
+    life and beside the next scene's during its compile (docs/scale.md)."""
+    if (library := _mujoco_library()) is not None:
+        library.mj_freeLastXML()
+
+
+@functools.cache
 def _with_xml_hook(problem_class: type) -> type:
     """LIBERO problem class ``problem_class`` taking ``xml_processor`` (robosuite's XML hook, MJCF text ->
     MJCF text) as an argument, so that every scene it compiles goes through it, the one compiled while
     the env is built included: robosuite's ``set_xml_processor`` can only be called on a built env,
-    after that first compile (which, from the full meshes, was a worker's peak: docs/scale.md)."""
+    after that first compile (which, from the full meshes, was a worker's peak: docs/scale.md). After
+    each compile MuJoCo's copy of the scene's XML spec goes (``_free_last_xml``)."""
 
     def __init__(self, *args, xml_processor=None, **kwargs):
         self._first_xml_processor = xml_processor
@@ -162,6 +182,7 @@ def _with_xml_hook(problem_class: type) -> type:
         if self._xml_processor is None:  # robosuite's __init__ resets it before the first compile
             self.set_xml_processor(self._first_xml_processor)
         problem_class._initialize_sim(self, xml_string)
+        _free_last_xml()
 
     # the same name: LIBERO checks the BDDL's problem name against it
     hooked = type(problem_class.__name__, (problem_class,), {"__init__": __init__, "_initialize_sim": _initialize_sim})

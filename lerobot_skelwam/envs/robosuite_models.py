@@ -305,11 +305,24 @@ def _robot_spec(embodiment: Embodiment, full: mujoco.MjSpec, model: mujoco.MjMod
     return robot
 
 
+def _frames_model(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """``spec`` compiled without geoms, meshes, materials and textures (nor the contact pairs and sensors
+    that may name a geom): its bodies, joints, sites and actuators, with their ids and frames, without
+    decoding a mesh. The parts' meshes are decoded once, for their inertias (``_flat_xml``); the full
+    model compiled here as well held them all beside that compile (34 MB of the UR5e's peak)."""
+    spec = spec.copy()
+    for collection in (spec.pairs, spec.sensors, spec.geoms, spec.meshes, spec.materials, spec.textures):
+        for element in list(collection):
+            spec.delete(element)
+    spec.compiler.boundmass, spec.compiler.boundinertia = 1e-4, 1e-8  # bodies whose mass came from their geoms
+    return spec.compile()
+
+
 def robosuite_parts(embodiment: Embodiment) -> RobosuiteParts:
     """Cut the embodiment's model into robosuite's robot and gripper models (see the module docstring)."""
     cfg = embodiment.config
     full = embodiment.mjcf_spec()
-    model = full.copy().compile()
+    model = _frames_model(full)
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     flange_body = model.body(cfg.flange.body).id

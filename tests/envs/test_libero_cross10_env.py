@@ -270,20 +270,26 @@ def _assert_drawn_from_simplified_meshes(env) -> None:
     assert all(model.mesh_facenum[i] <= budget or from_simplified_file(model, i) for i in visual_only_meshes(model))
 
 
-def test_every_scene_holds_only_simplified_visual_meshes_and_the_asset_cache_stays_small(ur5e_goal_8):
+def test_every_scene_holds_only_simplified_visual_meshes_and_the_asset_cache_stays_small(ur5e_goal_8, tmp_path):
     """Under the ``fast`` profile every scene is compiled from simplified mesh files, the one LIBERO compiles
     while the env is built (through the problem class's XML hook) as well as each hard reset's: the
     compiled model's mesh arrays are as long as what it draws (simplifying in place left them full
     length, 0.6M vertices for this cell), each visual-only mesh is within the budget or came from such
     a file, and MuJoCo's asset cache (500 MiB by default, 170-270 MB of a LIBERO scene's files) stays
-    within ``ASSET_CACHE_MB``. LIBERO's and robosuite's registries keep their own classes."""
+    within ``ASSET_CACHE_MB``. MuJoCo keeps no copy of a compiled scene's XML spec (83 MB of the UR10e's
+    ``cross_long_8``). LIBERO's and robosuite's registries keep their own classes."""
     from libero.libero.envs.bddl_base_domain import TASK_MAPPING
     from robosuite.environments.base import REGISTERED_ENVS
+
+    def assert_no_xml_spec_kept(model: mujoco.MjModel) -> None:
+        with pytest.raises(mujoco.FatalError, match="No XML model loaded"):
+            mujoco.mj_saveLastXML(str(tmp_path / "last.xml"), model)
 
     built = _env("ur5e", "cross_goal_8")
     try:
         built._ensure_env()
         _assert_drawn_from_simplified_meshes(built)
+        assert_no_xml_spec_kept(built.sim.model._model)
         problem = type(built.scene).__mro__[1]
         assert TASK_MAPPING[problem.__name__.lower()] is REGISTERED_ENVS[problem.__name__] is problem
     finally:
@@ -292,6 +298,7 @@ def test_every_scene_holds_only_simplified_visual_meshes_and_the_asset_cache_sta
     env.reset()
     env.reset(options={"trial": env.current_trial})
     _assert_drawn_from_simplified_meshes(env)
+    assert_no_xml_spec_kept(env.sim.model._model)
     cache = mujoco.mj_getCache()
     assert mujoco.mj_getCacheCapacity(cache) <= ASSET_CACHE_MB * 10**6
     assert 0 < mujoco.mj_getCacheSize(cache) <= ASSET_CACHE_MB * 10**6
