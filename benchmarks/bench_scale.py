@@ -165,8 +165,9 @@ def unit_cost(eval_args: list[str], robot: str, task: str, episodes: int, out: P
 
 def worker_peak(eval_args: list[str], robot: str, task: str) -> float:
     """The peak resident set (MB) of this process once a worker that keeps its policy (``UnitEvaluator``)
-    has evaluated two units of one trial each, from a fresh process: its imports, the policy, and the
-    second unit's env, built while the policy is held (the first unit builds its env before the policy)."""
+    has evaluated two units of one trial each, from a fresh process: its imports, the policy, and both
+    units' scenes (LIBERO builds a scene at the env's first reset, after the first unit has built the
+    policy, so each is built while the policy is held)."""
     from lerobot_skelwam.envs.cross10_protocol import EvalUnit, unit_eval_args
     from lerobot_skelwam.envs.cross10_ray import UnitEvaluator
     from lerobot_skelwam.envs.cross10_tasks import select_tasks
